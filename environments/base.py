@@ -1,0 +1,86 @@
+"""The contract every igx environment family fulfils (minigrid maps, graph examples, vizdoom rooms).
+
+Two paths per environment:
+
+* a gymnasium ``Env`` (registered ids such as ``igx/LateExplore-v0``) with a ``Dict`` observation, for
+  anyone who wants a standard environment; and
+* a vectorised ``VecEnv`` (``environments.make_vec``) that steps all N envs of a run as arrays, for
+  training. Both paths give the same episode for the same seed (a test replays random actions
+  through both).
+
+Seeding: each of the N envs owns a ``numpy.random.Generator(PCG64(seed))`` built from the seed given
+to ``make_vec`` (an ``int`` or a ``numpy.random.SeedSequence``); ``gymnasium``'s ``reset(seed=s)``
+builds the same generator from an int, so ``make_vec(id, [s])`` and ``gymnasium.make(id).reset(seed=s)``
+start identical episodes. No global RNG is used anywhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, Sequence
+
+import numpy as np
+
+Seed = int | np.random.SeedSequence
+
+
+def make_generator(seed: Seed) -> np.random.Generator:
+    """The one way an env instance turns its seed into its own generator."""
+    return np.random.Generator(np.random.PCG64(seed))
+
+
+class VecEnv(Protocol):
+    """N environments stepped together. Arrays are numpy, leading dimension N.
+
+    ``reset()`` resets every env (each from its own generator) and returns the observation dict.
+    ``step(actions)`` takes an int64 array (N,) and returns ``(obs, reward, terminated, truncated, info)``:
+    ``reward`` float32 (N,), ``terminated``/``truncated`` bool (N,). An env whose episode ended is
+    reset in the same step: ``obs`` holds the next episode's first observation, and
+    ``info["final_obs"]`` (a dict shaped like ``obs``) holds the last observation of the ended episode
+    (meaningful where ``terminated | truncated``). ``info["success"]`` bool (N,) says whether an
+    ended episode succeeded (minigrid: ``done`` next to the goal door; graph: the rewarding
+    terminal entered).
+
+    ``state_dict()`` returns everything needed to continue exactly (grids, poses, counters, every
+    generator's ``bit_generator.state``) as numpy arrays and plain Python values (int, float, bool,
+    str, list, dict); ``load_state_dict`` restores it into an env built with the same id and N.
+    """
+
+    num_envs: int
+    num_actions: int
+    max_steps: int
+    observation_keys: tuple[str, ...]
+
+    def reset(self) -> dict[str, np.ndarray]: ...
+
+    def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+@dataclass(frozen=True)
+class EnvInfo:
+    """One row of ``igx envs``: what an environment is and its exact reference values."""
+
+    id: str  # igx id, e.g. "late_explore"
+    paper_name: str  # e.g. "Late Explore"
+    gym_id: str  # e.g. "igx/LateExplore-v0"
+    family: str  # "minigrid" | "graph" | "vizdoom"
+    max_steps: int
+    size: str  # e.g. "9x9", or "4 nodes" for graph examples
+    num_actions: int
+    v_expert: float | None  # the expert's exact expected return
+    v_agent_optimal: float | None  # agent-optimal upper bound (full memory); exact on graph examples
+    aliases: tuple[str, ...] = field(default=())  # other gymnasium ids accepted for this env
+
+    @property
+    def gap(self) -> float | None:
+        if self.v_expert is None or self.v_agent_optimal is None:
+            return None
+        return self.v_expert - self.v_agent_optimal
+
+
+class VecEnvFactory(Protocol):
+    def __call__(self, seeds: Sequence[Seed]) -> VecEnv: ...

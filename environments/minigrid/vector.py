@@ -1,0 +1,192 @@
+"""``MinigridVecEnv``: N copies of one paper map stepped together as numpy arrays.
+
+It follows exactly the rules of ``environments.minigrid.env.ImpossiblyGoodEnv`` (same observations,
+rewards, terminations, truncations and expert labels for the same seeds; a replay test proves it),
+but keeps every env's grid as an encoded array (N, cells, 3) and answers with table lookups:
+
+* moves from a pose transition table, the 3x3 view from a per-pose table of view cells, Minigrid's
+  occlusion from a 512-entry table of opaque-cell patterns;
+* expert labels from per-layout tables (``layouts.LayoutBank``): the pristine map's table for each
+  goal colour is computed once; an env whose grid changed (a ball picked up or dropped, a door
+  opened by ``toggle``) switches to the table of its new layout, computed once per layout.
+
+Per-env Python runs only on rare events: pickups, drops, toggled doors and episode resets (each env
+draws its next episode from its own generator, ``episode.draw_episode``, exactly as the gymnasium
+env does). Ended episodes are reset in the same step (``info["final_obs"]`` keeps their last
+observation), as gymnasium's ``SyncVectorEnv`` does with ``AutoresetMode.SAME_STEP``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from environments.base import Seed, make_generator
+from environments.minigrid.encoding import (
+    BALL, DOOR, DOOR_CLOSED, DOOR_OPEN, EMPTY, GREY, NUM_ACTIONS, WALL, goal_color_id, passable_of_encoding,
+)
+from environments.minigrid.episode import draw_episode
+from environments.minigrid.expert import DONE, DROP, FORWARD, PICKUP, TOGGLE
+from environments.minigrid.layouts import LayoutBank
+from environments.minigrid.maps import get_map
+from environments.minigrid.tables import AGENT_VIEW_INDEX, STAY, VISIBILITY, map_tables
+
+OBSERVATION_KEYS = ("image", "observed_color", "expert", "step")
+_ACTION_COLUMN = np.array([0, 1, 2, STAY, STAY, STAY, STAY], dtype=np.int64)  # next_pose column per action
+_PATTERN_WEIGHTS = (1 << np.arange(9)).astype(np.int64)
+_EMPTY_CELL = np.array([EMPTY, 0, 0], dtype=np.uint8)
+_GOAL_COLOR_IDS = np.array([goal_color_id(0), goal_color_id(1)], dtype=np.uint8)  # red 0, blue 2
+
+
+class MinigridVecEnv:
+    """``environments.base.VecEnv`` over one map; ``map_id`` is an igx id or any gymnasium id of it."""
+
+    num_actions = NUM_ACTIONS
+    observation_keys = OBSERVATION_KEYS
+
+    def __init__(self, map_id: str, seeds: Sequence[Seed]):
+        self.spec = get_map(map_id)
+        self.map_id = self.spec.id
+        self.tables = map_tables(self.spec.id)
+        self.max_steps = self.spec.max_steps
+        self.num_envs = len(seeds)
+        self.rngs = [make_generator(seed) for seed in seeds]
+        self.layouts = LayoutBank(self.tables)
+        n, cells = self.num_envs, self.tables.num_cells
+        self._all = np.arange(n)
+        self.cells = np.zeros((n, cells, 3), dtype=np.uint8)  # encoded grid of every env
+        self.passable = np.zeros((n, cells), dtype=bool)
+        self.pose = np.zeros(n, dtype=np.int64)  # cell * 4 + direction
+        self.goal = np.zeros(n, dtype=np.int64)  # 0 red, 1 blue
+        self.carrying = np.zeros(n, dtype=bool)  # only balls can be carried, all of the goal colour
+        self.step_count = np.zeros(n, dtype=np.int64)
+        self.observed_color = np.full(n, GREY, dtype=np.int64)
+        self.layout = np.zeros(n, dtype=np.int64)  # row of self.layouts for the env's current grid
+
+    # -- the VecEnv protocol --------------------------------------------------------------------------
+
+    def reset(self) -> dict[str, np.ndarray]:
+        self._start_episodes(self._all)
+        return self._observe(self._all)
+
+    def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """One action per env (int64 (N,)); ended episodes restart in the same step (see the module)."""
+        actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
+        if actions.min(initial=0) < 0 or actions.max(initial=0) >= NUM_ACTIONS:
+            raise ValueError(f"actions must be in 0..{NUM_ACTIONS - 1}")
+        front = self.tables.front_cell[self.pose]
+        front_obj = self.cells[self._all, front, 0]
+        self._apply_grid_actions(actions, front, front_obj)
+        self._move(actions, front)
+        self.step_count += 1
+        terminated = (actions == TOGGLE) | (actions == DONE)
+        success = (actions == DONE) & self.tables.at_goal[self.goal, self.tables.cell_of_pose[self.pose]]
+        reward = np.where(success, 1.0 - 0.9 * self.step_count / self.max_steps, 0.0).astype(np.float32)
+        truncated = ~terminated & (self.step_count >= self.max_steps)
+        obs = self._observe(self._all)
+        final_obs = {key: value.copy() for key, value in obs.items()}
+        ended = np.flatnonzero(terminated | truncated)
+        if len(ended):
+            self._start_episodes(ended)
+            for key, value in self._observe(ended).items():
+                obs[key][ended] = value
+        return obs, reward, terminated, truncated, {"final_obs": final_obs, "success": success}
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly; the expert tables are rebuilt from the grids."""
+        return {
+            "map_id": self.map_id,
+            "num_envs": self.num_envs,
+            "cells": self.cells.copy(),
+            "pose": self.pose.copy(),
+            "goal": self.goal.copy(),
+            "carrying": self.carrying.copy(),
+            "step_count": self.step_count.copy(),
+            "observed_color": self.observed_color.copy(),
+            "rng_states": [rng.bit_generator.state for rng in self.rngs],
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["map_id"] != self.map_id or state["num_envs"] != self.num_envs:
+            raise ValueError(f"state of {state['map_id']} x{state['num_envs']} cannot load into "
+                             f"{self.map_id} x{self.num_envs}")
+        self.cells[:] = state["cells"]
+        self.passable[:] = passable_of_encoding(self.cells)
+        for name in ("pose", "goal", "carrying", "step_count", "observed_color"):
+            getattr(self, name)[:] = state[name]
+        for rng, rng_state in zip(self.rngs, state["rng_states"], strict=True):
+            rng.bit_generator.state = rng_state
+        self.layout[:] = [self.layouts.row_for(g, p) for g, p in zip(self.goal, self.passable)]
+
+    # -- dynamics -------------------------------------------------------------------------------------
+
+    def _move(self, actions: np.ndarray, front: np.ndarray) -> None:
+        """Turns always; forward only into a passable front cell (Minigrid's ``can_overlap``)."""
+        blocked = (actions == FORWARD) & ~self.passable[self._all, front]
+        moved = self.tables.next_pose[self.pose, _ACTION_COLUMN[actions]]
+        self.pose = np.where(blocked, self.pose, moved)
+
+    def _apply_grid_actions(self, actions: np.ndarray, front: np.ndarray, front_obj: np.ndarray) -> None:
+        """Pickup, drop and toggle: the only actions that change a grid, handled env by env (rare)."""
+        picks = (actions == PICKUP) & (front_obj == BALL) & ~self.carrying
+        drops = (actions == DROP) & (front_obj == EMPTY) & self.carrying
+        toggles = (actions == TOGGLE) & (front_obj == DOOR)
+        changed = np.flatnonzero(picks | drops | toggles)
+        for i in changed:
+            cell = front[i]
+            if picks[i]:
+                self.cells[i, cell] = _EMPTY_CELL
+                self.carrying[i] = True
+            elif drops[i]:
+                self.cells[i, cell] = (BALL, _GOAL_COLOR_IDS[self.goal[i]], 0)
+                self.carrying[i] = False
+            else:  # Minigrid's Door.toggle flips an unlocked door
+                state = self.cells[i, cell, 2]
+                self.cells[i, cell, 2] = DOOR_OPEN if state == DOOR_CLOSED else DOOR_CLOSED
+            self.passable[i, cell] = passable_of_encoding(self.cells[i, cell])
+            self.layout[i] = self.layouts.row_for(self.goal[i], self.passable[i])
+
+    def _start_episodes(self, envs: np.ndarray) -> None:
+        starts = [draw_episode(self.rngs[i], self.spec) for i in envs]
+        goals = np.array([s.goal_index for s in starts], dtype=np.int64)
+        height = self.spec.height
+        self.pose[envs] = [(s.start[0] * height + s.start[1]) * 4 + s.direction for s in starts]
+        self.goal[envs] = goals
+        self.cells[envs] = self.tables.templates[goals]
+        self.passable[envs] = self.tables.pristine_passable
+        self.layout[envs] = goals  # rows 0 and 1 of the bank are the pristine layouts
+        self.carrying[envs] = False
+        self.step_count[envs] = 0
+        self.observed_color[envs] = GREY
+
+    # -- observations ---------------------------------------------------------------------------------
+
+    def _observe(self, envs: np.ndarray) -> dict[str, np.ndarray]:
+        """Observations of ``envs`` (and the remembered colour updated from what they see)."""
+        pose = self.pose[envs]
+        view = self.cells[envs[:, None], self.tables.view_cells[pose]]  # (M, 9, 3)
+        obj = view[:, :, 0]
+        opaque = (obj == WALL) | ((obj == DOOR) & (view[:, :, 2] != DOOR_OPEN))
+        visible = VISIBILITY[opaque @ _PATTERN_WEIGHTS]
+        view *= visible[:, :, None]
+        # The agent's own cell shows what it carries (Minigrid draws the carried object there).
+        carrying = self.carrying[envs]
+        view[:, AGENT_VIEW_INDEX, 0] = np.where(carrying, BALL, EMPTY)
+        view[:, AGENT_VIEW_INDEX, 1] = np.where(carrying, _GOAL_COLOR_IDS[self.goal[envs]], 0)
+        view[:, AGENT_VIEW_INDEX, 2] = 0
+        self._remember_color(envs, view)
+        return {
+            "image": view.reshape(len(envs), 3, 3, 3),
+            "observed_color": self.observed_color[envs].copy(),
+            "expert": self.layouts.actions[self.layout[envs], pose].astype(np.int64),
+            "step": self.step_count[envs].copy(),
+        }
+
+    def _remember_color(self, envs: np.ndarray, view: np.ndarray) -> None:
+        """The colour of the first ball cell in view ([view_x][view_y] order, as numpy ``where``)."""
+        is_ball = view[:, :, 0] == BALL
+        first = is_ball.argmax(axis=1)
+        seen = is_ball[np.arange(len(envs)), first]
+        colors = view[np.arange(len(envs)), first, 1]
+        self.observed_color[envs] = np.where(seen, colors, self.observed_color[envs])
