@@ -1,0 +1,115 @@
+"""Lost runs: a stale heartbeat plus a gone process (same host), or staleness alone (other host)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sqlite3
+import time
+from datetime import timedelta
+
+import pytest
+
+from igx.runs import liveness
+from igx.runs.records import NewRun, WorkerIdentity
+from igx.runs.registry import LOST_AFTER_SECONDS, Registry
+
+STALE = timedelta(seconds=LOST_AFTER_SECONDS + 1)
+
+
+def wait_for(event):
+    event.wait(30)
+
+
+@pytest.fixture
+def registry(tmp_path):
+    with Registry(f"sqlite:///{tmp_path / 'registry.db'}") as opened:
+        yield opened
+
+
+@pytest.fixture(scope="module")
+def dead_process():
+    """(pid, start time) of a real process that has exited and been reaped."""
+    ctx = multiprocessing.get_context("spawn")
+    release = ctx.Event()
+    child = ctx.Process(target=wait_for, args=(release,))
+    child.start()
+    started = liveness.process_start_time(child.pid)
+    assert liveness.process_alive(liveness.current_host(), child.pid, started) is True
+    release.set()
+    child.join(30)
+    assert child.exitcode == 0
+    return child.pid, started
+
+
+def running_run(registry, worker, seed=0):
+    registry.add_runs([NewRun("g", "ppo", "late_explore", seed, 1000, {})])
+    (run,) = registry.claim(worker, group="g")
+    return run
+
+
+def test_process_start_time_of_this_process():
+    started = liveness.process_start_time(os.getpid())
+    assert started is not None and time.time() - 3600 < started <= time.time()
+    assert liveness.process_start_time(os.getpid()) == pytest.approx(started, abs=1)
+    me = WorkerIdentity.current()
+    assert (me.pid, me.host) == (os.getpid(), liveness.current_host())
+    assert liveness.process_alive(me.host, me.pid, me.pid_start_time) is True
+    assert liveness.process_alive("elsewhere.example", me.pid, me.pid_start_time) is None
+
+
+def test_a_reused_pid_is_not_the_owner():
+    me = WorkerIdentity.current()
+    assert liveness.process_alive(me.host, me.pid, me.pid_start_time - 3600) is False
+
+
+def test_dead_process_with_stale_heartbeat_is_lost(registry, dead_process):
+    pid, started = dead_process
+    assert liveness.process_start_time(pid) is None
+    run = running_run(registry, WorkerIdentity(liveness.current_host(), pid, started))
+    fresh_now = run.heartbeat_at + timedelta(seconds=LOST_AFTER_SECONDS - 1)
+    assert registry.effective_status(run, now=fresh_now) == "running"  # gone, but not stale yet
+    later = run.heartbeat_at + STALE
+    assert registry.effective_status(run, now=later) == "lost"
+    assert registry.mark_lost(now=fresh_now) == []
+    assert registry.mark_lost(now=later) == [run.id]
+    assert registry.get(run.id).status == "lost"
+    assert registry.events(run.id)[-1].status == "lost"
+    assert [r.id for r in registry.requeue([run.id])] == [run.id]
+
+
+def test_live_process_with_stale_heartbeat_is_not_lost(registry):
+    run = running_run(registry, WorkerIdentity.current())
+    later = run.heartbeat_at + timedelta(hours=1)
+    assert registry.effective_status(run, now=later) == "running"
+    assert registry.mark_lost(now=later) == []
+    assert registry.requeue([run.id]) == []  # running and alive: left alone
+
+
+def test_stale_heartbeat_from_another_host_is_lost(registry):
+    run = running_run(registry, WorkerIdentity("other-node.example", 4242, 1.0e9))
+    assert registry.effective_status(run, now=run.heartbeat_at + timedelta(seconds=30)) == "running"
+    assert registry.effective_status(run, now=run.heartbeat_at + STALE) == "lost"
+    assert registry.mark_lost(now=run.heartbeat_at + STALE) == [run.id]
+
+
+def test_lost_is_shown_without_writing_and_filters_apply(registry, tmp_path):
+    lost = running_run(registry, WorkerIdentity("other-node.example", 4242, 1.0e9), seed=0)
+    alive = running_run(registry, WorkerIdentity.current(), seed=1)
+    with sqlite3.connect(tmp_path / "registry.db") as conn:  # both heartbeats an hour old
+        conn.execute("update runs set heartbeat_at = datetime('now', '-1 hour')")
+    assert registry.get(lost.id).status == "lost"
+    assert [r.id for r in registry.list_runs(status="lost")] == [lost.id]
+    assert [r.id for r in registry.list_runs(status="running")] == [alive.id]
+    with sqlite3.connect(tmp_path / "registry.db") as conn:
+        assert conn.execute("select status from runs where id = ?", (lost.id,)).fetchone()[0] == "running"
+
+
+def test_a_worker_that_was_marked_lost_by_mistake_comes_back(registry):
+    worker = WorkerIdentity("other-node.example", 4242, 1.0e9)
+    run = running_run(registry, worker)
+    assert registry.mark_lost(now=run.heartbeat_at + STALE) == [run.id]
+    assert registry.heartbeat([run.id], worker, {run.id: 10}) == set()
+    assert registry.get(run.id).status == "running"
+    registry.requeue([run.id])  # not lost any more: stays running
+    assert registry.get(run.id).status == "running"
