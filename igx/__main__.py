@@ -1,0 +1,5 @@
+"""`python -m igx` is the same as `igx`."""
+
+from igx.cli import main
+
+main()

@@ -1,0 +1,38 @@
+"""Generalised advantage estimation with terminations and truncations told apart.
+
+decisions.md: reaching the time limit is a truncation, and GAE bootstraps through it with the
+value of the true final observation; only a termination stops the bootstrap.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def compute_gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    next_values: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Advantages and lambda-returns for a (T, N) rollout.
+
+    `next_values[t]` is V(s_{t+1}) of the same episode: the next stored observation, or the final
+    observation's value where the episode was truncated at t (ignored where it terminated).
+
+        delta_t = r_t + gamma * V(s_{t+1}) * (1 - terminated_t) - V(s_t)
+        A_t     = delta_t + gamma * lam * (1 - done_t) * A_{t+1},   done = terminated | truncated
+    """
+    steps = rewards.shape[0]
+    not_terminated = 1.0 - terminated.float()
+    continues = 1.0 - (terminated | truncated).float()
+    deltas = rewards + gamma * next_values * not_terminated - values
+    advantages = torch.zeros_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    for t in reversed(range(steps)):
+        running = deltas[t] + gamma * lam * continues[t] * running
+        advantages[t] = running
+    return advantages, values + advantages

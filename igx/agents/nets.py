@@ -1,0 +1,112 @@
+"""The learner's networks (original-implementation.md §2, decisions.md "Models").
+
+Every network maps an observation dict of tensors to (policy logits, value). None of them reads
+the privileged ``expert`` key: the learner sees only what the paper's agent sees.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+NUM_OBJECT_IDS = 11
+NUM_COLOR_IDS = 6
+EMBED_DIM = 16
+VIEW_CELLS = 9
+
+
+def head(width: int, out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(width, width), nn.Tanh(), nn.Linear(width, out))
+
+
+def init_normalized_rows(module: nn.Module) -> None:
+    """The rl-starter init of the original: N(0, 1) weights, each output row scaled to unit norm.
+
+    decisions.md: one initialisation for every algorithm (the original skipped it for ELF).
+    """
+    for layer in module.modules():
+        if isinstance(layer, nn.Linear):
+            with torch.no_grad():
+                layer.weight.normal_(0.0, 1.0)
+                layer.weight.div_(layer.weight.norm(dim=1, keepdim=True))
+                layer.bias.zero_()
+
+
+class ActorCritic(nn.Module):
+    """Shared trunk, a policy head and a value head."""
+
+    def __init__(self, trunk_width: int, num_actions: int):
+        super().__init__()
+        self.policy_head = head(trunk_width, num_actions)
+        self.value_head = head(trunk_width, 1)
+
+    def features(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        raise NotImplementedError
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        z = self.features(obs)
+        return self.policy_head(z), self.value_head(z).squeeze(-1)
+
+
+class MinigridActorCritic(ActorCritic):
+    """The paper's Minigrid model: 3x3 view embeddings + the remembered colour tiled over all cells.
+
+    object and colour embeddings are summed per cell (x-major cell order), the remembered colour's
+    own embedding is added to all 9 cells, then ReLU -> 144 -> 256 -> 256 (ReLU each), tanh heads.
+    236,920 parameters at width 256, as the original.
+    """
+
+    def __init__(self, num_actions: int, hidden_size: int = 256):
+        super().__init__(hidden_size, num_actions)
+        self.object_embedding = nn.Embedding(NUM_OBJECT_IDS, EMBED_DIM)
+        self.color_embedding = nn.Embedding(NUM_COLOR_IDS, EMBED_DIM)
+        self.memory_embedding = nn.Embedding(NUM_COLOR_IDS, EMBED_DIM)
+        self.trunk = nn.Sequential(
+            nn.ReLU(),
+            nn.Linear(VIEW_CELLS * EMBED_DIM, hidden_size),
+            nn.ReLU(),
+            nn.Linear(hidden_size, hidden_size),
+            nn.ReLU(),
+        )
+        init_normalized_rows(self)
+
+    def features(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        image = obs["image"].long()  # (B, view_x, view_y, channel)
+        batch = image.shape[0]
+        cells = self.object_embedding(image[..., 0]) + self.color_embedding(image[..., 1])
+        cells = cells.reshape(batch, VIEW_CELLS, EMBED_DIM)  # x-major: cell = 3x + y
+        cells = cells + self.memory_embedding(obs["observed_color"].long()).unsqueeze(1)
+        return self.trunk(cells.reshape(batch, VIEW_CELLS * EMBED_DIM))
+
+
+class GraphActorCritic(ActorCritic):
+    """Tabular learner for the Section 4 examples: a joint one-hot of (node, knowledge)."""
+
+    KNOWLEDGE_VALUES = 3  # 0, 1, or 2 = unknown
+
+    def __init__(self, num_actions: int, num_nodes: int, hidden_size: int = 64):
+        super().__init__(hidden_size, num_actions)
+        self.num_inputs = num_nodes * self.KNOWLEDGE_VALUES
+        self.trunk = nn.Sequential(
+            nn.Linear(self.num_inputs, hidden_size),
+            nn.ReLU(),
+            nn.Linear(hidden_size, hidden_size),
+            nn.ReLU(),
+        )
+        init_normalized_rows(self)
+
+    def features(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        joint = obs["node"].long() * self.KNOWLEDGE_VALUES + obs["knowledge"].long()
+        one_hot = nn.functional.one_hot(joint, self.num_inputs).float()
+        return self.trunk(one_hot)
+
+
+def build_network(family: str, num_actions: int, hidden_size: int, env) -> ActorCritic:
+    """The network of an environment family, sized from the env (graph: its node count)."""
+    builders = {
+        "minigrid": lambda: MinigridActorCritic(num_actions, hidden_size),
+        "graph": lambda: GraphActorCritic(num_actions, int(env.num_nodes), hidden_size),
+    }
+    if family not in builders:
+        raise KeyError(f"no network for environment family {family!r}")
+    return builders[family]()

@@ -1,0 +1,3 @@
+from igx.cli import main
+
+main()

@@ -1,0 +1,108 @@
+"""`igx envs` and `igx algos`: the environments and the algorithm table (no torch)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from igx.cli import output
+
+envs_app = typer.Typer(help="The paper's environments with their exact reference values.", invoke_without_command=True,
+                       no_args_is_help=False)
+
+
+def env_json(info) -> dict:
+    return {
+        "id": info.id,
+        "paper_name": info.paper_name,
+        "gym_id": info.gym_id,
+        "family": info.family,
+        "size": info.size,
+        "max_steps": info.max_steps,
+        "num_actions": info.num_actions,
+        "v_expert": info.v_expert,
+        "v_agent_optimal": info.v_agent_optimal,
+        "gap": info.gap,
+        "aliases": list(info.aliases),
+    }
+
+
+def fmt_value(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4f}"
+
+
+@envs_app.callback()
+def envs_command(ctx: typer.Context, as_json: bool = typer.Option(False, "--json", help="Print a JSON list.")) -> None:
+    """List every environment: id, paper name, gymnasium id, size, max_steps, V_E, V*_L and the gap.
+
+    V*_L is the agent-optimal upper bound (full memory): the best return of a learner that
+    remembers everything it saw; exact on the graph examples.
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    import environments
+
+    infos = environments.list_envs()
+    if as_json:
+        output.print_json([env_json(i) for i in infos])
+        return
+    table = Table(title="environments (V*_L: agent-optimal upper bound, full memory)", title_justify="left")
+    for column in ("id", "paper name", "gym id", "family", "size", "max_steps", "V_E", "V*_L", "gap"):
+        table.add_column(column)
+    for i in infos:
+        table.add_row(i.id, i.paper_name, i.gym_id, i.family, i.size, str(i.max_steps),
+                      fmt_value(i.v_expert), fmt_value(i.v_agent_optimal), fmt_value(i.gap))
+    output.stdout.print(table)
+
+
+@envs_app.command("show")
+def envs_show(
+    env: str = typer.Argument(..., help="Environment id (e.g. late_explore)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Where to write the PNG (default $IGX_HOME/figures/<id>.png)."),
+) -> None:
+    """Print the map as text and its expert path, and write a picture of it (PNG)."""
+    from igx.cli.choices import resolve_environment
+    from igx.runs import paths
+
+    env_id, family = resolve_environment(env)
+    if family != "minigrid":
+        from environments.catalog import describe_text
+
+        output.stdout.print(describe_text(env_id), highlight=False)
+        return
+    from environments.minigrid import render
+
+    output.stdout.print(render.map_text(env_id), highlight=False)
+    for colour in ("red", "blue"):
+        output.stdout.print(f"expert path, goal {colour}: {render.expert_path_text(env_id, colour)}", highlight=False)
+    target = out or paths.ensure_dir(paths.igx_home() / "figures", what="figures directory") / f"{env_id}.png"
+    render.save_map_png(env_id, target)
+    output.stdout.print(f"picture: {target}", highlight=False)
+
+
+def algos_command(as_json: bool = typer.Option(False, "--json", help="Print the table as JSON.")) -> None:
+    """The algorithm table: streams, data policies, loss and reward terms with coefficients."""
+    from igx.agents import spec
+
+    rows = [spec.describe(a) for a in spec.ALGORITHMS]
+    if as_json:
+        output.print_json(rows)
+        return
+    table = Table(title="algorithms (override any coefficient with --set name=value)", title_justify="left", show_lines=True)
+    for column in ("id", "paper name", "stream", "data policy", "loss terms", "reward terms", "window"):
+        table.add_column(column)
+    for row in rows:
+        for index, stream in enumerate(row["streams"]):
+            first = index == 0
+            table.add_row(
+                row["id"] + (f"\n({', '.join(row['aliases'])})" if first and row["aliases"] else "") if first else "",
+                row["paper_name"] if first else "",
+                stream["name"], stream["data_policy"],
+                "\n".join(f"{t['coef']}={t['value']:g} x {t['term']}" for t in stream["losses"]),
+                "\n".join(f"{t['coef']}={t['value']:g} x {t['term']}" for t in stream["rewards"]) or "-",
+                f"{stream['window'][0]:g}-{stream['window'][1]:g}",
+            )
+    output.stdout.print(table)

@@ -1,0 +1,159 @@
+"""`igx ls`, `igx show`, `igx info`: read the registry (never import torch)."""
+
+from __future__ import annotations
+
+import platform
+import sys
+from importlib import metadata
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from igx.cli import output
+from igx.cli.live import styled
+from igx.errors import ConfigError
+from igx.runs.records import STATUSES
+
+
+def open_registry_for_reading():
+    from igx.runs.registry import Registry
+
+    return Registry()
+
+
+def ls_command(
+    status: Optional[str] = typer.Option(None, "--status", help=f"Only runs with this status ({', '.join(STATUSES)})."),
+    algo: Optional[str] = typer.Option(None, "--algo", help="Only runs of this algorithm."),
+    env: Optional[str] = typer.Option(None, "--env", help="Only runs on this environment."),
+    group: Optional[str] = typer.Option(None, "--group", help="Only runs of this configuration group (hash)."),
+    limit: int = typer.Option(50, "--limit", help="Show at most N runs, most recent first."),
+    show_all: bool = typer.Option(False, "--all", help="Show every run (no limit)."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON list of run objects."),
+    quiet: bool = typer.Option(False, "-q", "--quiet", help="Print run ids only, one per line."),
+) -> None:
+    """List runs: id, name, status, frames, last evaluation return, age."""
+    if status is not None and status not in STATUSES:
+        raise ConfigError(f"unknown status {status!r}; valid: {', '.join(STATUSES)}")
+    if limit < 1 and not show_all:
+        raise ConfigError(f"--limit must be at least 1, got {limit}")
+    from igx.cli.choices import canonical_algo_filter, canonical_env_filter
+
+    registry = open_registry_for_reading()
+    runs = registry.list_runs(status=status, algo=canonical_algo_filter(algo), env=canonical_env_filter(env),
+                              group=group, limit=None if show_all else limit)
+    if quiet:
+        sys.stdout.write("".join(f"{r.id}\n" for r in runs))
+    elif as_json:
+        output.print_json([r.to_json() for r in runs])
+    else:
+        output.stdout.print(runs_table(runs))
+
+
+def runs_table(runs) -> Table | str:
+    if not runs:
+        return "no runs (start one with `igx run --algo ppo --env late_explore`)"
+    table = Table(box=None, pad_edge=False)
+    for column in ("id", "name", "status", "frames", "last eval", "age"):
+        table.add_column(column, justify="right" if column in ("frames", "last eval", "age") else "left")
+    for run in runs:
+        table.add_row(run.id, run.name, styled(run.status), output.fmt_frames(run.frames, run.frames_total),
+                      output.fmt_return(run.last_eval_return), output.age(run.created_at))
+    return table
+
+
+def show_json(registry, run) -> dict:
+    return {
+        **run.to_json(),
+        "config": run.config,
+        "host": run.host,
+        "pid": run.pid,
+        "checkpoint": run.checkpoint,
+        "checkpoint_sha256": run.checkpoint_sha256,
+        "log_path": run.log_path,
+        "error": run.error,
+        "events": [{"status": e.status, "at": output_iso(e.at), "message": e.message} for e in registry.events(run.id)],
+        "evaluations": [e.to_json() for e in registry.evaluations(run.id)],
+    }
+
+
+def output_iso(moment):
+    from igx.runs.records import iso_utc
+
+    return iso_utc(moment)
+
+
+def show_command(
+    run_id: str = typer.Argument(..., help="Run id or unique prefix."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Show one run: resolved config, status history, process, checkpoint, log and evaluations."""
+    registry = open_registry_for_reading()
+    run = registry.get(run_id)
+    data = show_json(registry, run)
+    if as_json:
+        output.print_json(data)
+        return
+    console = output.stdout
+    console.print(f"[bold]{run.name}[/bold]  id {run.id}  group {run.group}  status {styled(run.status)}")
+    console.print(f"frames {run.frames}/{run.frames_total}   attempts {run.attempts}   host {run.host or '-'}   pid {run.pid or '-'}")
+    console.print(f"checkpoint {run.checkpoint or '-'}", highlight=False)
+    console.print(f"log        {run.log_path or '-'}", highlight=False)
+    if run.error:
+        console.print(f"[red]error[/red] {run.error.strip()}", highlight=False)
+    console.print(key_value_table("config", run.config))
+    events = Table("status", "at", "message", title="history", title_justify="left", box=None)
+    for event in data["events"]:
+        events.add_row(styled(event["status"]), event["at"] or "-", event["message"] or "")
+    console.print(events)
+    console.print(evaluations_table(data["evaluations"]))
+
+
+def key_value_table(title: str, values: dict) -> Table:
+    table = Table("key", "value", title=title, title_justify="left", box=None)
+    for key in sorted(values):
+        table.add_row(key, str(values[key]))
+    return table
+
+
+def evaluations_table(rows: list[dict], max_rows: int = 20) -> Table | str:
+    if not rows:
+        return "no evaluations yet"
+    step = max(1, -(-len(rows) // max_rows))
+    shown = rows[::step] if rows[-1] in rows[::step] else rows[::step] + [rows[-1]]
+    table = Table("frames", "return", "std", "length", "success", title=f"evaluations ({len(rows)})",
+                  title_justify="left", box=None)
+    for row in shown:
+        table.add_row(str(row["frames"]), f"{row['return_mean']:.3f}", f"{row['return_std']:.3f}",
+                      f"{row['episode_length_mean']:.1f}", f"{row['success_rate']:.3f}")
+    return table
+
+
+def package_version(name: str) -> str:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def info_command(as_json: bool = typer.Option(False, "--json", help="Print a JSON object.")) -> None:
+    """Print the resolved data directory, database URL and versions."""
+    from igx import __version__
+    from igx.runs import paths
+
+    data = {
+        "igx": __version__,
+        "igx_home": str(paths.igx_home()),
+        "database_url": paths.database_url(),
+        "python": platform.python_version(),
+        **{name: package_version(name) for name in ("torch", "gymnasium", "minigrid", "sqlalchemy", "typer", "numpy")},
+    }
+    try:
+        data["runs"] = len(open_registry_for_reading().list_runs(limit=None))
+    except Exception as exc:  # info must still print what it resolved when the registry is unusable
+        data["runs"] = None
+        data["registry_error"] = str(exc)
+    if as_json:
+        output.print_json(data)
+        return
+    output.stdout.print(key_value_table("igx info", data))

@@ -1,0 +1,158 @@
+"""`igx run` and `igx resume`: enqueue runs in the registry, start workers, watch them finish."""
+
+from __future__ import annotations
+
+import os
+import signal
+from typing import Optional
+
+import typer
+
+from igx.cli import output
+from igx.errors import ConfigError
+
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+def default_jobs() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def open_registry():
+    from igx.runs import paths
+    from igx.runs.registry import Registry
+
+    if not os.environ.get(paths.DATABASE_URL_ENV):
+        paths.ensure_home()
+    return Registry()
+
+
+def build_overrides(frames, eval_every, eval_episodes, sets: list[str]) -> dict:
+    from igx.agents.config import parse_overrides
+
+    overrides: dict = parse_overrides(sets or [])
+    for key, value in (("frames", frames), ("eval_every", eval_every), ("eval_episodes", eval_episodes)):
+        if value is not None:
+            overrides[key] = value
+    return overrides
+
+
+def plan_seeds(registry, runs) -> tuple[list[str], list[str]]:
+    """(ids to train now, lines to report): finished runs are skipped, ended ones resumed."""
+    to_train, report = [], []
+    requeue = [r.id for r in runs if r.status in ("interrupted", "failed", "lost")]
+    requeued = {r.id for r in registry.requeue(requeue)} if requeue else set()
+    for run in runs:
+        if run.status == "finished":
+            report.append(f"{run.name} ({run.id}) already finished: skipped")
+        elif run.id in requeued:
+            report.append(f"{run.name} ({run.id}) was {run.status}: resuming from its last checkpoint")
+            to_train.append(run.id)
+        elif run.status == "running":
+            report.append(f"{run.name} ({run.id}) is running on {run.host} (pid {run.pid}): left alone")
+        elif run.status == "queued":
+            to_train.append(run.id)
+    return to_train, report
+
+
+def execute(registry, run_ids: list[str], jobs: int, batch_seeds: int, threads: int) -> int:
+    """Start workers for `run_ids`, show the live display, return the command's exit code."""
+    from igx.cli.live import watch
+    from igx.runs import paths
+    from igx.runs.executor import LocalExecutor
+
+    if not run_ids:
+        return exit_code_for(registry, [])
+    executor = LocalExecutor(jobs=jobs, batch_seeds=batch_seeds, threads_per_run=threads)
+    executor.start(run_ids, registry.url, paths.igx_home())
+    stopped_by = watch(registry, executor, run_ids)
+    if stopped_by is not None:
+        return EXIT_CODES.get(stopped_by, 130)
+    return exit_code_for(registry, run_ids)
+
+
+def exit_code_for(registry, run_ids: list[str]) -> int:
+    runs = [registry.get(rid) for rid in run_ids]
+    for run in runs:
+        if run.status == "failed":
+            output.error(f"{run.name} ({run.id}) failed: {last_line(run.error)}; see `igx show {run.id}`")
+    if any(r.status in ("failed", "lost") for r in runs):
+        return 1
+    if any(r.status == "interrupted" for r in runs):
+        return 130
+    return 0
+
+
+def last_line(text: str | None) -> str:
+    lines = [line for line in (text or "").strip().splitlines() if line.strip()]
+    return lines[-1].strip() if lines else "unknown error"
+
+
+def check_counts(seeds: int, jobs: int | None, batch_seeds: int, threads: int) -> None:
+    if seeds < 1:
+        raise ConfigError(f"--seeds must be at least 1, got {seeds}")
+    if jobs is not None and jobs < 1:
+        raise ConfigError(f"--jobs must be at least 1, got {jobs}")
+    if batch_seeds < 1:
+        raise ConfigError(f"--batch-seeds must be at least 1, got {batch_seeds}")
+    if threads < 1:
+        raise ConfigError(f"--threads-per-run must be at least 1, got {threads}")
+
+
+def run_command(
+    algo: str = typer.Option(..., "--algo", "-a", help="Algorithm id or alias (see `igx algos`)."),
+    env: str = typer.Option(..., "--env", "-e", help="Environment id or gymnasium id (see `igx envs`)."),
+    seeds: int = typer.Option(1, "--seeds", "-n", help="Number of seeds: runs seeds 0..N-1; more seeds later add the missing ones."),
+    frames: Optional[int] = typer.Option(None, "--frames", help="Training frames per run (default 2^20), rounded up to whole updates."),
+    eval_every: Optional[int] = typer.Option(None, "--eval-every", help="Evaluate every N frames (default 8192)."),
+    eval_episodes: Optional[int] = typer.Option(None, "--eval-episodes", help="Episodes per evaluation (default 512)."),
+    sets: Optional[list[str]] = typer.Option(None, "--set", help="Override any configuration key: --set lr=5e-4 (repeatable)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores)."),
+    batch_seeds: int = typer.Option(1, "--batch-seeds", help="Seeds of one group a worker trains together."),
+    threads_per_run: int = typer.Option(1, "--threads-per-run", help="torch threads per worker process."),
+) -> None:
+    """Train ALGO on ENV for N seeds; re-running the same command resumes or skips what exists."""
+    from igx.agents.config import resolve
+    from igx.cli.choices import resolve_algorithm, resolve_environment
+    from igx.runs.records import NewRun
+
+    check_counts(seeds, jobs, batch_seeds, threads_per_run)
+    algo_id = resolve_algorithm(algo)
+    env_id, family = resolve_environment(env)
+    resolved = resolve(algo_id, env_id, family, build_overrides(frames, eval_every, eval_episodes, sets))
+    for line in resolved.notices:
+        output.notice(line)
+    registry = open_registry()
+    new = [NewRun(group=resolved.group, algo=algo_id, env=env_id, seed=s, frames_total=int(resolved.config["frames"]),
+                  config={**resolved.config, "seed": s}) for s in range(seeds)]
+    runs = registry.add_runs(new)
+    output.notice(f"group {resolved.group}: {env_id} x {algo_id}, seeds 0..{seeds - 1}, {resolved.config['frames']} frames each")
+    to_train, report = plan_seeds(registry, runs)
+    for line in report:
+        output.notice(line)
+    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run))
+
+
+def resume_command(
+    ids: Optional[list[str]] = typer.Argument(None, help="Run ids (or unique prefixes); default: every interrupted, failed or lost run."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores)."),
+    batch_seeds: int = typer.Option(1, "--batch-seeds", help="Seeds of one group a worker trains together."),
+    threads_per_run: int = typer.Option(1, "--threads-per-run", help="torch threads per worker process."),
+) -> None:
+    """Resume runs from their last checkpoint (all interrupted, failed and lost runs by default)."""
+    check_counts(1, jobs, batch_seeds, threads_per_run)
+    registry = open_registry()
+    registry.mark_lost()
+    if ids:
+        runs = [registry.get(rid) for rid in registry.resolve_ids(list(ids))]
+    else:
+        runs = [r for r in registry.list_runs(limit=None) if r.status in ("interrupted", "failed", "lost")]
+        if not runs:
+            output.notice("nothing to resume: no interrupted, failed or lost runs")
+            raise typer.Exit(0)
+    queued = [r for r in runs if r.status == "queued"]
+    to_train, report = plan_seeds(registry, runs)
+    for line in report:
+        output.notice(line)
+    to_train = sorted(set(to_train) | {r.id for r in queued})
+    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run))

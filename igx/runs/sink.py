@@ -1,0 +1,44 @@
+"""The `MetricSink` a worker gives the trainer: batched metric rows and evaluations in the registry."""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from igx.runs.records import Evaluation
+
+FLUSH_SECONDS = 2.0
+
+
+class RegistrySink:
+    """Buffers metric rows and writes them in short transactions (at most every FLUSH_SECONDS,
+    and at every evaluation), so many workers can share one SQLite file."""
+
+    def __init__(self, registry, run_id: str, log: logging.Logger):
+        self.registry = registry
+        self.run_id = run_id
+        self.log = log
+        self.pending: list[tuple[str, int, float]] = []
+        self.frames = 0
+        self.last_flush = time.monotonic()
+
+    def metrics(self, frames: int, values: dict[str, float]) -> None:
+        self.frames = frames
+        self.pending.extend((key, frames, float(value)) for key, value in values.items())
+        if time.monotonic() - self.last_flush >= FLUSH_SECONDS:
+            self.flush()
+
+    def evaluation(self, result) -> None:
+        row = Evaluation(run_id=self.run_id, frames=result.frames, return_mean=result.return_mean,
+                         return_std=result.return_std, episode_length_mean=result.episode_length_mean,
+                         success_rate=result.success_rate, episodes=result.episodes)
+        self.flush()
+        self.registry.add_evaluations(self.run_id, [row])
+        self.log.info("eval frames=%d return=%.4f success=%.3f", result.frames, result.return_mean, result.success_rate)
+
+    def flush(self) -> None:
+        if self.pending:
+            self.registry.add_metrics(self.run_id, self.pending)
+            self.pending = []
+        self.registry.update_progress(self.run_id, frames=self.frames)
+        self.last_flush = time.monotonic()

@@ -1,0 +1,63 @@
+"""`igx run`, `ls`, `show`, `resume` end to end: real workers, a real SQLite registry."""
+
+import sqlite3
+from pathlib import Path
+
+from clitools import igx, igx_json
+
+SMALL = ("--set", "eval_episodes=32")
+
+
+def test_ppo_smoke_two_seeds_finish_with_evaluations(igx_home):
+    result = igx("run", "--algo", "ppo", "--env", "late_explore", "--seeds", "2", "--frames", "16384", "--jobs", "2")
+    assert result.exit_code == 0, result.output
+    runs = igx_json("ls", "--json")
+    assert sorted(r["seed"] for r in runs) == [0, 1]
+    assert all(r["status"] == "finished" and r["frames"] == 16384 for r in runs)
+    for run in runs:
+        shown = igx_json("show", run["id"], "--json")
+        assert [e["frames"] for e in shown["evaluations"]] == [8192, 16384]
+        assert all(e["episodes"] == 512 for e in shown["evaluations"])
+        assert shown["config"]["seed"] == run["seed"] and shown["config"]["algo"] == "ppo"
+        assert Path(shown["checkpoint"]).is_file() and Path(shown["log_path"]).is_file()
+        assert run["name"] == f"late_explore__ppo__s{run['seed']}"
+
+
+def test_rerun_is_idempotent_and_adds_missing_seeds(igx_home):
+    base = ("run", "--algo", "ppo", "--env", "example_2", "--frames", "4096", "--eval-every", "2048", *SMALL)
+    assert igx(*base, "--seeds", "1").exit_code == 0
+    first = igx_json("ls", "--json")
+    again = igx(*base, "--seeds", "1")
+    assert again.exit_code == 0 and "already finished: skipped" in again.output
+    assert igx_json("ls", "--json") == first  # nothing re-trained, nothing duplicated
+    more = igx(*base, "--seeds", "3")
+    assert more.exit_code == 0
+    runs = igx_json("ls", "--json")
+    assert sorted(r["seed"] for r in runs) == [0, 1, 2]
+    assert len({r["group"] for r in runs}) == 1
+    assert [r for r in runs if r["seed"] == 0][0]["updated_at"] == first[0]["updated_at"]
+
+
+def test_ls_filters_quiet_and_limit(igx_home):
+    assert igx("run", "--algo", "pg", "--env", "example_1", "--seeds", "2", "--frames", "2048", "--eval-every", "2048", *SMALL).exit_code == 0
+    ids = igx("ls", "-q").stdout.split()
+    assert len(ids) == 2
+    assert igx("ls", "-q", "--limit", "1").stdout.split() == ids[:1]
+    assert igx("ls", "-q", "--status", "failed").stdout == ""
+    assert len(igx_json("ls", "--json", "--env", "igx/GraphExample1-v0", "--algo", "ppo")) == 2
+    table = igx("ls").stdout
+    assert "example_1__ppo__s0" in table and "finished" in table
+
+
+def test_resume_continues_an_interrupted_run(igx_home):
+    assert igx("run", "--algo", "ppo", "--env", "example_3", "--frames", "8192", "--eval-every", "2048", *SMALL).exit_code == 0
+    run = igx_json("ls", "--json")[0]
+    db = sqlite3.connect(igx_home / "registry.db")
+    db.execute("UPDATE runs SET status='interrupted', frames=0 WHERE id=?", (run["id"],))
+    db.commit()
+    db.close()
+    assert igx_json("ls", "--json")[0]["status"] == "interrupted"
+    result = igx("resume")
+    assert result.exit_code == 0, result.output
+    assert igx_json("ls", "--json")[0]["status"] == "finished"
+    assert "nothing to resume" in igx("resume").output
