@@ -17,7 +17,8 @@ import torch
 
 from igx.errors import IgxError
 
-CHECKPOINT_NAME = "checkpoint.pt"
+CHECKPOINT_PREFIX = "checkpoint-"
+KEEP = 2  # the newest and the one before it, so a corrupt newest still leaves a valid one
 
 
 class CheckpointError(IgxError):
@@ -49,33 +50,84 @@ def sha256_of(payload: bytes) -> str:
     return hashlib.sha256(payload).hexdigest()
 
 
-def read_checkpoint(path: Path) -> dict:
+def checkpoint_path(run_dir: Path, frames: int) -> Path:
+    return run_dir / f"{CHECKPOINT_PREFIX}{frames:012d}.pt"
+
+
+def digest_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def checkpoints_in(run_dir: Path) -> list[Path]:
+    """Checkpoint files, newest (most frames) first."""
+    return sorted(run_dir.glob(f"{CHECKPOINT_PREFIX}*.pt"), reverse=True)
+
+
+def read_checkpoint(path: Path, expected_sha256: str | None = None) -> dict:
+    """Verify the file's sha256 (when known) before unpickling anything, then load tensors only."""
     try:
         payload = path.read_bytes()
+    except OSError as exc:
+        raise CheckpointError(f"checkpoint {path} cannot be read: {exc.strerror or exc}") from exc
+    if expected_sha256 is not None and sha256_of(payload) != expected_sha256:
+        raise CheckpointError(f"checkpoint {path} is corrupt: its sha256 differs from the one recorded")
+    try:
         return torch.load(io.BytesIO(payload), weights_only=True)
     except Exception as exc:  # a torn or foreign file: never fall back to unsafe loading
-        raise CheckpointError(f"checkpoint {path} cannot be loaded safely: {exc}") from exc
+        raise CheckpointError(f"checkpoint {path} cannot be loaded safely: {str(exc).splitlines()[0]}") from exc
+
+
+def recorded_digest(path: Path) -> str | None:
+    try:
+        return digest_path(path).read_text().strip() or None
+    except OSError:
+        return None
 
 
 class RegistryCheckpointer:
-    """The `Checkpointer` a worker gives the trainer: files on disk, index in the registry."""
+    """The `Checkpointer` a worker gives the trainer: files on disk, index in the registry.
 
-    def __init__(self, registry, run_id: str, run_dir: Path):
+    Each checkpoint is `checkpoint-<frames>.pt` with its sha256 beside it (written first), and the
+    registry records path and digest after the replace. Loading takes the newest file whose digest
+    verifies; a corrupt or unsafe one is reported and the one before it used; with none valid the
+    run restarts from the beginning, which is exact too (training is deterministic).
+    """
+
+    def __init__(self, registry, run_id: str, run_dir: Path, log=None):
         self.registry = registry
         self.run_id = run_id
-        self.path = run_dir / CHECKPOINT_NAME
+        self.run_dir = run_dir
+        self.log = log
+        self.saved_frames: int | None = None
 
     def save(self, state: dict, frames: int) -> None:
+        if frames == self.saved_frames:  # a stop right after a scheduled checkpoint: nothing new
+            return
         payload = serialise(state)
-        write_atomically(self.path, payload)
-        self.registry.record_checkpoint(self.run_id, path=str(self.path), sha256=sha256_of(payload), frames=frames)
+        digest = sha256_of(payload)
+        path = checkpoint_path(self.run_dir, frames)
+        write_atomically(digest_path(path), digest.encode())
+        write_atomically(path, payload)
+        self.registry.record_checkpoint(self.run_id, path=str(path), sha256=digest, frames=frames)
+        self.saved_frames = frames
+        self.prune()
+
+    def prune(self) -> None:
+        for old in checkpoints_in(self.run_dir)[KEEP:]:
+            old.unlink(missing_ok=True)
+            digest_path(old).unlink(missing_ok=True)
 
     def load(self) -> dict | None:
-        """The last complete checkpoint, or None for a fresh start.
+        candidates = checkpoints_in(self.run_dir)
+        for path in candidates:
+            try:
+                return read_checkpoint(path, recorded_digest(path))
+            except CheckpointError as exc:
+                self.warn(f"{exc}; trying an earlier checkpoint")
+        if candidates:
+            self.warn("no valid checkpoint left; restarting the run from the beginning")
+        return None
 
-        A file whose hash differs from the registry's record was fully written (the replace is
-        atomic) but the process died before recording it; it is newer and still exact to resume.
-        """
-        if not self.path.exists():
-            return None
-        return read_checkpoint(self.path)
+    def warn(self, message: str) -> None:
+        if self.log is not None:
+            self.log.warning(message)

@@ -86,7 +86,7 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> str:
         registry.set_log_path(run.id, str(directory / "log.txt"))
         log.info("claimed by %s pid %d (attempt %d)", worker.host, worker.pid, run.attempts)
         members.append(Member(Trainer(run.config, run.seed), RegistrySink(registry, run.id, log),
-                              RegistryCheckpointer(registry, run.id, directory)))
+                              RegistryCheckpointer(registry, run.id, directory, log)))
         logs.append(log)
     beat = Heartbeat(registry, [r.id for r in runs], worker, members, flag, HEARTBEAT_SECONDS)
     beat.start()
