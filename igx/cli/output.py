@@ -12,7 +12,7 @@ from datetime import datetime, timezone
 from rich.console import Console
 
 stdout = Console(soft_wrap=True)
-stderr = Console(stderr=True)
+stderr = Console(stderr=True, soft_wrap=True)
 
 
 def print_json(value) -> None:
