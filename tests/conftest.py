@@ -5,6 +5,15 @@ import os
 import pytest
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # headless rendering for gymnasium's checker
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # like the workers: one thread, no oversubscription
+
+
+def pytest_configure(config):
+    try:
+        import torch
+    except ImportError:
+        return
+    torch.set_num_threads(1)
 
 
 @pytest.fixture

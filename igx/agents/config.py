@@ -55,7 +55,7 @@ def defaults_for(algo: spec.Algorithm, family: str) -> dict[str, object]:
     return {
         **TRAINING_DEFAULTS,
         "hidden_size": HIDDEN_SIZE.get(family, 256),
-        **spec.coefficients_of(algo),
+        **spec.coefficients_of(algo, family),
     }
 
 

@@ -35,10 +35,12 @@ def init_normalized_rows(module: nn.Module) -> None:
 class ActorCritic(nn.Module):
     """Shared trunk, a policy head and a value head."""
 
-    def __init__(self, trunk_width: int, num_actions: int):
+    def __init__(self, trunk_width: int, num_actions: int, aux_policy: bool = False):
         super().__init__()
         self.policy_head = head(trunk_width, num_actions)
         self.value_head = head(trunk_width, 1)
+        # ADVISOR's auxiliary imitation head (same shape as the policy head, shared trunk)
+        self.aux_policy_head = head(trunk_width, num_actions) if aux_policy else None
 
     def features(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         raise NotImplementedError
@@ -46,6 +48,12 @@ class ActorCritic(nn.Module):
     def forward(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         z = self.features(obs)
         return self.policy_head(z), self.value_head(z).squeeze(-1)
+
+    def outputs(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """(logits, values, auxiliary logits or None) from one pass through the trunk."""
+        z = self.features(obs)
+        aux = self.aux_policy_head(z) if self.aux_policy_head is not None else None
+        return self.policy_head(z), self.value_head(z).squeeze(-1), aux
 
 
 class MinigridActorCritic(ActorCritic):
@@ -56,8 +64,8 @@ class MinigridActorCritic(ActorCritic):
     236,920 parameters at width 256, as the original.
     """
 
-    def __init__(self, num_actions: int, hidden_size: int = 256):
-        super().__init__(hidden_size, num_actions)
+    def __init__(self, num_actions: int, hidden_size: int = 256, aux_policy: bool = False):
+        super().__init__(hidden_size, num_actions, aux_policy)
         self.object_embedding = nn.Embedding(NUM_OBJECT_IDS, EMBED_DIM)
         self.color_embedding = nn.Embedding(NUM_COLOR_IDS, EMBED_DIM)
         self.memory_embedding = nn.Embedding(NUM_COLOR_IDS, EMBED_DIM)
@@ -84,8 +92,8 @@ class GraphActorCritic(ActorCritic):
 
     KNOWLEDGE_VALUES = 3  # 0, 1, or 2 = unknown
 
-    def __init__(self, num_actions: int, num_nodes: int, hidden_size: int = 64):
-        super().__init__(hidden_size, num_actions)
+    def __init__(self, num_actions: int, num_nodes: int, hidden_size: int = 64, aux_policy: bool = False):
+        super().__init__(hidden_size, num_actions, aux_policy)
         self.num_inputs = num_nodes * self.KNOWLEDGE_VALUES
         self.trunk = nn.Sequential(
             nn.Linear(self.num_inputs, hidden_size),
@@ -101,11 +109,11 @@ class GraphActorCritic(ActorCritic):
         return self.trunk(one_hot)
 
 
-def build_network(family: str, num_actions: int, hidden_size: int, env) -> ActorCritic:
+def build_network(family: str, num_actions: int, hidden_size: int, env, aux_policy: bool = False) -> ActorCritic:
     """The network of an environment family, sized from the env (graph: its node count)."""
     builders = {
-        "minigrid": lambda: MinigridActorCritic(num_actions, hidden_size),
-        "graph": lambda: GraphActorCritic(num_actions, int(env.num_nodes), hidden_size),
+        "minigrid": lambda: MinigridActorCritic(num_actions, hidden_size, aux_policy),
+        "graph": lambda: GraphActorCritic(num_actions, int(env.num_nodes), hidden_size, aux_policy),
     }
     if family not in builders:
         raise KeyError(f"no network for environment family {family!r}")

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from igx.agents.nets import ActorCritic
-from igx.agents.sampling import log_prob, sample_actions
+from igx.agents.sampling import log_prob
 
 
 def to_tensors(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
@@ -26,6 +26,10 @@ class Rollout:
     terminated: torch.Tensor
     truncated: torch.Tensor
     expert: torch.Tensor
+    expert_log_prob: torch.Tensor  # log pi(a_E | s_t) under the collecting network
+    controlled: torch.Tensor  # True where the stream's own network chose the action
+    last_obs: dict[str, torch.Tensor]  # s_T, the observation after the last step
+    truncations: list[tuple[int, torch.Tensor, dict[str, torch.Tensor]]]  # (t, envs, final obs)
     episode_returns: list[float] = field(default_factory=list)
     episode_lengths: list[int] = field(default_factory=list)
     episode_successes: list[bool] = field(default_factory=list)
@@ -35,71 +39,74 @@ class Rollout:
         return int(self.actions.numel())
 
 
-def choose_actions(data_policy: str, logits: torch.Tensor, obs: dict[str, torch.Tensor],
-                   generator: torch.Generator) -> torch.Tensor:
-    """The data policy decides who acts: the stream's learner, or the privileged expert."""
-    policies = {
-        "learner": lambda: sample_actions(logits, generator),
-        "expert": lambda: obs["expert"].long(),
-    }
-    return policies[data_policy]()
+@torch.no_grad()
+def state_values(network: ActorCritic, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
+    """(V(s_t), V(s_{t+1})) of `network` along the rollout, final observations where truncated."""
+    steps, n = rollout.actions.shape
+    stacked = {k: torch.cat([v, rollout.last_obs[k].unsqueeze(0)]).reshape(-1, *v.shape[2:])
+               for k, v in rollout.obs.items()}
+    values = network(stacked)[1].reshape(steps + 1, n)
+    following = values[1:].clone()
+    for t, envs, final in rollout.truncations:
+        following[t, envs] = network(final)[1]
+    return values[:-1], following
+
+
+STEP_RECORDS = ("obs", "actions", "log_probs", "values", "next_values", "rewards", "terminated",
+                "truncated", "expert_log_prob", "controlled")
 
 
 class Collector:
-    """Owns one vectorised env set and its current observation between rollouts."""
+    """Owns one vectorised env set, its current observation and the stream's data policy."""
 
-    def __init__(self, env, steps: int):
+    def __init__(self, env, steps: int, policy):
         self.env = env
         self.steps = steps
+        self.policy = policy
         self.obs = env.reset()
         n = env.num_envs
         self.running_return = np.zeros(n, dtype=np.float64)
         self.running_length = np.zeros(n, dtype=np.int64)
 
     @torch.no_grad()
-    def collect(self, network: ActorCritic, data_policy: str, generator: torch.Generator) -> Rollout:
-        records: dict[str, list] = {k: [] for k in ("obs", "actions", "log_probs", "values",
-                                                    "next_values", "rewards", "terminated", "truncated")}
+    def collect(self, network: ActorCritic, generator: torch.Generator) -> Rollout:
+        records: dict[str, list] = {k: [] for k in STEP_RECORDS}
         finished: dict[str, list] = {"returns": [], "lengths": [], "successes": []}
+        truncations = []
         obs_t = to_tensors(self.obs)
         logits, values = network(obs_t)
-        for _ in range(self.steps):
-            actions = choose_actions(data_policy, logits, obs_t, generator)
+        for t in range(self.steps):
+            actions, controlled = self.policy.act(obs_t, logits, generator)
             next_obs, reward, terminated, truncated, info = self.env.step(actions.numpy())
             next_obs_t = to_tensors(next_obs)
             next_logits, next_values = network(next_obs_t)
             bootstrap = next_values.clone()
             if truncated.any():
-                bootstrap[torch.from_numpy(truncated)] = self.final_values(network, info, truncated)
-            for key, value in (("obs", obs_t), ("actions", actions), ("log_probs", log_prob(logits, actions)),
-                               ("values", values), ("next_values", bootstrap),
-                               ("rewards", torch.from_numpy(reward.astype(np.float32))),
-                               ("terminated", torch.from_numpy(terminated)),
-                               ("truncated", torch.from_numpy(truncated))):
+                envs = torch.from_numpy(np.flatnonzero(truncated))
+                final = {k: torch.from_numpy(np.ascontiguousarray(v[truncated])) for k, v in info["final_obs"].items()}
+                bootstrap[envs] = network(final)[1]
+                truncations.append((t, envs, final))
+            step = {"obs": obs_t, "actions": actions, "log_probs": log_prob(logits, actions), "values": values,
+                    "next_values": bootstrap, "rewards": torch.from_numpy(reward.astype(np.float32)),
+                    "terminated": torch.from_numpy(terminated), "truncated": torch.from_numpy(truncated),
+                    "expert_log_prob": log_prob(logits, obs_t["expert"].long()), "controlled": controlled}
+            for key, value in step.items():
                 records[key].append(value)
-            self.track_episodes(reward, terminated | truncated, info, finished)
+            done = terminated | truncated
+            self.track_episodes(reward, done, info, finished)
+            self.policy.episodes_ended(done, generator)
             obs_t, logits, values = next_obs_t, next_logits, next_values
             self.obs = next_obs
+        stacked = {k: torch.stack(v) for k, v in records.items() if k != "obs"}
         stacked_obs = {k: torch.stack([o[k] for o in records["obs"]]) for k in obs_t}
         return Rollout(
-            obs=stacked_obs,
-            actions=torch.stack(records["actions"]),
-            log_probs=torch.stack(records["log_probs"]),
-            values=torch.stack(records["values"]),
-            next_values=torch.stack(records["next_values"]),
-            env_rewards=torch.stack(records["rewards"]),
-            terminated=torch.stack(records["terminated"]),
-            truncated=torch.stack(records["truncated"]),
-            expert=stacked_obs["expert"].long(),
-            episode_returns=finished["returns"],
-            episode_lengths=finished["lengths"],
+            obs=stacked_obs, actions=stacked["actions"], log_probs=stacked["log_probs"], values=stacked["values"],
+            next_values=stacked["next_values"], env_rewards=stacked["rewards"], terminated=stacked["terminated"],
+            truncated=stacked["truncated"], expert=stacked_obs["expert"].long(),
+            expert_log_prob=stacked["expert_log_prob"], controlled=stacked["controlled"], last_obs=obs_t,
+            truncations=truncations, episode_returns=finished["returns"], episode_lengths=finished["lengths"],
             episode_successes=finished["successes"],
         )
-
-    @staticmethod
-    def final_values(network: ActorCritic, info: dict, truncated: np.ndarray) -> torch.Tensor:
-        final = {k: v[truncated] for k, v in info["final_obs"].items()}
-        return network(to_tensors(final))[1]
 
     def track_episodes(self, reward, done, info, finished) -> None:
         self.running_return += reward
@@ -117,6 +124,7 @@ class Collector:
             "obs": dict(self.obs),
             "running_return": self.running_return.copy(),
             "running_length": self.running_length.copy(),
+            "policy": self.policy.state_dict(),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -124,3 +132,4 @@ class Collector:
         self.obs = {k: np.asarray(v) for k, v in state["obs"].items()}
         self.running_return = np.asarray(state["running_return"], dtype=np.float64).copy()
         self.running_length = np.asarray(state["running_length"], dtype=np.int64).copy()
+        self.policy.load_state_dict(state.get("policy", {}))

@@ -1,13 +1,16 @@
 """Table 1 as data: every algorithm is a set of streams over one trainer loop.
 
-A *stream* is one learner's slice of the algorithm: which network it trains, which policy acts in
+A *stream* is one learner's slice of an algorithm: the network it trains, the policy that acts in
 its environments while it collects (its *data policy*), the per-sample loss terms it minimises and
-the reward terms whose weighted sum is the reward it maximises, each with the name of the
-coefficient that weighs it, and the window of the frame budget in which it is active.
+the reward terms whose weighted sum it maximises (each with the configuration key of its
+coefficient and, for loss terms, an optional per-sample weight), and the window of the frame
+budget in which it is active. ELF is two streams (follower, explorer) that read each other's
+network (`peer`); Teacher Distill then PPO is two windows over one network.
 
-Nothing here imports torch: ``igx algos`` prints this table and it *is* the documentation. Term
-names refer to the functions in ``igx.agents.terms``; coefficient names refer to keys of the
-resolved run configuration (so ``--set entropy_coef=0.0`` changes them).
+Nothing here imports torch: `igx algos` prints this table and it *is* the documentation. Term
+names refer to `igx.agents.terms`, weights to `igx.agents.weights`, data policies to
+`igx.agents.policies`; coefficient names are keys of the resolved run configuration, so
+`--set entropy_coef=0` changes them.
 """
 
 from __future__ import annotations
@@ -17,24 +20,29 @@ from dataclasses import dataclass, field
 
 @dataclass(frozen=True)
 class Term:
-    """A named loss or reward term and the configuration key of its coefficient."""
+    """A named loss or reward term, the config key of its coefficient, an optional sample weight."""
 
     name: str
     coef: str
+    weight: str | None = None
 
 
 @dataclass(frozen=True)
 class Stream:
     name: str
-    network: str  # which network of the run this stream trains ("policy")
-    data_policy: str  # "learner": the stream's own network samples; "expert": the privileged expert acts
+    network: str  # the network this stream trains
+    data_policy: str  # "learner" (own network samples), "expert" (privileged expert acts), "switch" (ELF)
     losses: tuple[Term, ...]
     rewards: tuple[Term, ...] = ()
-    window: tuple[float, float] = (0.0, 1.0)  # active share of the frame budget [start, end)
+    window: tuple[float | str, float | str] = (0.0, 1.0)  # share of the frame budget; a str is a config key
+    peer: str | None = None  # another network this stream reads (ELF's follower <-> explorer)
+    immediate_excluded: tuple[str, ...] = ()  # reward terms whose own-step value is removed from advantages
 
-    @property
-    def uses_reward(self) -> bool:
-        return bool(self.rewards)
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    name: str
+    aux_policy: bool = False  # ADVISOR's auxiliary imitation head on the shared trunk
 
 
 @dataclass(frozen=True)
@@ -42,47 +50,121 @@ class Algorithm:
     id: str
     paper_name: str
     streams: tuple[Stream, ...]
-    coefficients: dict[str, float] = field(default_factory=dict)  # defaults that differ per algorithm
+    coefficients: dict[str, float] = field(default_factory=dict)
     aliases: tuple[str, ...] = ()
     in_figure2: bool = True
     notes: str = ""
+    networks: tuple[NetworkSpec, ...] = (NetworkSpec("policy"),)
+    deployed: str = "policy"  # the network evaluated and shipped
 
 
-PPO_LOSSES = (
-    Term("ppo_clip", "policy_coef"),
-    Term("value_clipped", "value_coef"),
-    Term("entropy_bonus", "entropy_coef"),
-)
-ENV_REWARD = (Term("env_reward", "true_reward_coef"),)
+def T(name: str, coef: str, weight: str | None = None) -> Term:
+    return Term(name, coef, weight)
+
+
+PG = T("ppo_clip", "policy_coef")
+VALUE = T("value_clipped", "value_coef")
+ENTROPY = T("entropy_bonus", "entropy_coef")
+EXPERT_CE = T("expert_ce", "expert_coef")
+ENV = T("env_reward", "true_reward_coef")
+
+
+def policy_stream(losses, rewards=(), data_policy="learner", **kw) -> Stream:
+    return Stream("policy", "policy", data_policy, tuple(losses), tuple(rewards), **kw)
+
 
 ALGORITHMS: tuple[Algorithm, ...] = (
-    Algorithm(
-        id="ppo",
-        paper_name="Policy Gradient (PPO)",
-        aliases=("pg",),
-        streams=(Stream("policy", "policy", "learner", PPO_LOSSES, ENV_REWARD),),
-        notes="PPO on the environment reward; no expert.",
-    ),
+    Algorithm("ppo", "Policy Gradient (PPO)", aliases=("pg",),
+              streams=(policy_stream((PG, VALUE, ENTROPY), (ENV,)),),
+              notes="PPO on the environment reward; never reads the expert."),
+    Algorithm("teacher_distill", "Teacher Distill", aliases=("bc",),
+              streams=(policy_stream((EXPERT_CE, ENTROPY), data_policy="expert"),),
+              notes="Online behaviour cloning: the expert acts, the learner imitates; no reward."),
+    Algorithm("on_policy_distill", "On-Policy Distill", aliases=("dagger",),
+              streams=(policy_stream((EXPERT_CE, ENTROPY)),),
+              notes="DAgger-like: the learner acts, the expert labels its states; no reward."),
+    Algorithm("on_policy_distill_r", "On-Policy Distill+R", aliases=("on_policy_distill_plus_r",),
+              coefficients={"expert_coef": 0.1},
+              streams=(policy_stream((PG, VALUE, EXPERT_CE, ENTROPY), (ENV,)),),
+              notes="PPO plus 0.1 x cross-entropy to the expert on the learner's own states."),
+    Algorithm("n_distill_r", "N-Distill+R", aliases=("n_distill_plus_r",),
+              coefficients={"expert_coef": 0.1, "n_distill_reward_coef": 0.05},
+              streams=(policy_stream((PG, VALUE, EXPERT_CE, ENTROPY),
+                                     (ENV, T("expert_log_prob", "n_distill_reward_coef")),
+                                     immediate_excluded=("expert_log_prob",)),),
+              notes="Reward r - 0.05 CE per env (the original averaged it over envs); the own step's "
+                    "CE is removed from the advantage after GAE (-H_{t+1} + r_t)."),
+    Algorithm("expert_matching_r", "Expert Matching Reward+R", aliases=("expert_matching_reward_plus_r",),
+              coefficients={"matching_coef": 0.1},
+              streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, T("expert_match", "matching_coef"))),),
+              notes="Reward r + 0.1 when the action matches the expert's, - 0.1 otherwise."),
+    Algorithm("advisor", "ADVISOR",
+              coefficients={"expert_coef": 1.0, "aux_coef": 1.0, "advisor_alpha": 10.0},
+              networks=(NetworkSpec("policy", aux_policy=True),),
+              streams=(policy_stream((T("ppo_clip", "policy_coef", "advisor_rl"),
+                                      T("value_clipped", "value_coef", "advisor_rl"),
+                                      T("expert_ce", "expert_coef", "advisor_imitation"),
+                                      T("aux_expert_ce", "aux_coef"), ENTROPY), (ENV,)),),
+              notes="w = pi_aux(a_E)^alpha (alpha 10), detached (the original let gradients through): "
+                    "imitation weighted by w, PPO and value by 1 - w; the main head is evaluated."),
+    Algorithm("elf", "ELF Distillation", aliases=("fe",),
+              coefficients={"expert_coef": 1.0, "shaping_coef": 2.0, "follower_ce_coef": 0.1,
+                            "winning_threshold": 0.75},
+              networks=(NetworkSpec("follower"), NetworkSpec("explorer")),
+              deployed="explorer",
+              streams=(
+                  Stream("follower", "follower", "switch", (EXPERT_CE, T("value_clipped", "value_coef", "own_control"), ENTROPY),
+                         (ENV,), peer="explorer"),
+                  Stream("explorer", "explorer", "learner",
+                         (PG, VALUE, ENTROPY, T("peer_soft_ce", "follower_ce_coef", "peer_gate")),
+                         (ENV, T("peer_value_shaping", "shaping_coef")), peer="follower"),
+              ),
+              notes="Follower: the explorer acts until a switching time uniform in {0..H-1} (H: mean length "
+                    "of the last 16 explorer episodes), then the follower; CE to the expert on every step, value "
+                    "only on its own steps. Explorer: PPO on r + 2 (V_F(s') - V_F(s)) (pre-update follower, zero "
+                    "on terminal steps) plus 0.1 x soft CE to the follower where V_F > 0.75. Both count frames."),
+    Algorithm("teacher_distill_ppo", "Teacher Distill then PPO", aliases=("bc_then_ppo",),
+              coefficients={"expert_coef": 1.0, "distill_fraction": 0.25},
+              streams=(
+                  Stream("distill", "policy", "expert", (EXPERT_CE, ENTROPY), window=(0.0, "distill_fraction")),
+                  Stream("refine", "policy", "learner", (PG, VALUE, ENTROPY), (ENV,), window=("distill_fraction", 1.0)),
+              ),
+              notes="Pure Teacher Distill for the first 25% of frames, then PPO from the distilled weights "
+                    "with a fresh optimiser and its own envs; the phase follows the frame count, so it survives resume."),
+    Algorithm("cosil", "COSIL (rebuttal baseline, not in Table 1)", in_figure2=False,
+              coefficients={"cosil_coef": 0.05},
+              streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, T("expert_log_prob", "cosil_coef"))),),
+              notes="Reward r + 0.05 log pi(a_E | s) per env; no cross-entropy loss. An extra, outside Figure 2."),
 )
 
 # Coefficients every algorithm reads (original-implementation.md §3.1); an algorithm's own
-# `coefficients` override these.
+# `coefficients` add to or override these.
 BASE_COEFFICIENTS: dict[str, float] = {
     "policy_coef": 1.0,
     "value_coef": 0.5,
     "entropy_coef": 0.01,
     "true_reward_coef": 1.0,
+    "expert_coef": 1.0,
 }
+# Family-specific defaults of algorithm coefficients (decisions.md: ELF's gate is 0.5 on ViZDoom).
+FAMILY_COEFFICIENTS: dict[str, dict[str, float]] = {"vizdoom": {"winning_threshold": 0.5}}
 
 
 def concurrent_streams(algo: Algorithm) -> int:
     """How many streams collect in the same update (windows may follow one another)."""
-    starts = {s.window[0] for s in algo.streams}
-    return max(sum(1 for s in algo.streams if s.window[0] <= t < s.window[1]) for t in starts)
+    def bounds(s: Stream) -> tuple[float, float]:
+        return tuple(b if isinstance(b, float) else 0.5 for b in s.window)  # config-keyed bounds abut
+
+    starts = {bounds(s)[0] for s in algo.streams}
+    return max(sum(1 for s in algo.streams if bounds(s)[0] <= t < bounds(s)[1]) for t in starts)
 
 
 def algorithm_ids() -> list[str]:
     return [a.id for a in ALGORITHMS]
+
+
+def figure2_ids() -> list[str]:
+    return [a.id for a in ALGORITHMS if a.in_figure2]
 
 
 def lookup_table() -> dict[str, Algorithm]:
@@ -99,27 +181,44 @@ def get_algorithm(name: str) -> Algorithm:
     return lookup_table()[name.strip().lower()]
 
 
-def coefficients_of(algo: Algorithm) -> dict[str, float]:
-    return {**BASE_COEFFICIENTS, **algo.coefficients}
+def used_coefficients(algo: Algorithm) -> set[str]:
+    keys = {t.coef for s in algo.streams for t in (*s.losses, *s.rewards)}
+    keys |= {b for s in algo.streams for b in s.window if isinstance(b, str)}
+    return keys | set(algo.coefficients)
+
+
+def coefficients_of(algo: Algorithm, family: str | None = None) -> dict[str, float]:
+    """The coefficients this algorithm reads, with their defaults."""
+    merged = {**BASE_COEFFICIENTS, **algo.coefficients, **FAMILY_COEFFICIENTS.get(family or "", {})}
+    return {k: v for k, v in merged.items() if k in used_coefficients(algo)}
 
 
 def describe(algo: Algorithm) -> dict:
     """The JSON shape of one row of `igx algos --json`."""
-    coefs = coefficients_of(algo)
+    coefs = {**BASE_COEFFICIENTS, **algo.coefficients}
+
+    def terms(items):
+        return [{"term": t.name, "coef": t.coef, "value": coefs[t.coef], "weight": t.weight} for t in items]
+
     return {
         "id": algo.id,
         "paper_name": algo.paper_name,
         "aliases": list(algo.aliases),
         "in_figure2": algo.in_figure2,
+        "deployed": algo.deployed,
+        "networks": [{"name": n.name, "aux_policy": n.aux_policy} for n in algo.networks],
+        "coefficients": {k: coefs[k] for k in sorted(used_coefficients(algo))},
         "notes": algo.notes,
         "streams": [
             {
                 "name": s.name,
                 "network": s.network,
                 "data_policy": s.data_policy,
-                "window": list(s.window),
-                "losses": [{"term": t.name, "coef": t.coef, "value": coefs[t.coef]} for t in s.losses],
-                "rewards": [{"term": t.name, "coef": t.coef, "value": coefs[t.coef]} for t in s.rewards],
+                "peer": s.peer,
+                "window": [b if isinstance(b, float) else coefs[b] for b in s.window],
+                "losses": terms(s.losses),
+                "rewards": terms(s.rewards),
+                "immediate_excluded": list(s.immediate_excluded),
             }
             for s in algo.streams
         ],

@@ -1,8 +1,8 @@
 """Loss and reward terms: small named functions returning one value per sample.
 
-The algorithm table (``igx.agents.spec``) names these terms and their coefficients; the combiner
-``weighted_loss`` weighs and sums them. Every loss term is *minimised*: the entropy bonus is
-written as ``-H`` so that its coefficient stays positive, as the papers write it.
+The algorithm table (`igx.agents.spec`) names these terms and their coefficients; `weighted_loss`
+weighs and sums them. Every loss term is *minimised*: the entropy bonus is written `-H` so that
+its coefficient stays positive, as the papers write it.
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ from typing import Callable
 import torch
 
 from igx.agents.sampling import entropy, log_prob
+
+Outputs = tuple[torch.Tensor, torch.Tensor]  # (logits, values)
 
 
 @dataclass
@@ -27,7 +29,10 @@ class MinibatchView:
     old_values: torch.Tensor
     advantages: torch.Tensor
     returns: torch.Tensor
+    controlled: torch.Tensor  # True where this stream's own network chose the action
     clip_eps: float
+    aux_logits: torch.Tensor | None = None
+    peer: Callable[[], Outputs] | None = None  # the peer network on these observations, no gradient
 
 
 def ppo_clip(mb: MinibatchView) -> torch.Tensor:
@@ -52,47 +57,77 @@ def expert_ce(mb: MinibatchView) -> torch.Tensor:
     return -log_prob(mb.logits, mb.expert)
 
 
+def aux_expert_ce(mb: MinibatchView) -> torch.Tensor:
+    """ADVISOR's auxiliary head imitates the expert."""
+    return -log_prob(mb.aux_logits, mb.expert)
+
+
+def peer_soft_ce(mb: MinibatchView) -> torch.Tensor:
+    """ELF's explorer: soft cross-entropy to the (just updated) follower's whole distribution."""
+    peer_logits, _ = mb.peer()
+    target = torch.softmax(peer_logits, dim=-1)
+    return -(target * torch.log_softmax(mb.logits, dim=-1)).sum(dim=-1)
+
+
 LOSS_TERMS: dict[str, Callable[[MinibatchView], torch.Tensor]] = {
     "ppo_clip": ppo_clip,
     "value_clipped": value_clipped,
     "entropy_bonus": entropy_bonus,
     "expert_ce": expert_ce,
+    "aux_expert_ce": aux_expert_ce,
+    "peer_soft_ce": peer_soft_ce,
 }
 
 
 @dataclass
 class RolloutView:
-    """What a reward term may read: the rollout's (T, N) records."""
+    """What a reward term may read: the rollout's (T, N) records, computed at collection time."""
 
     env_rewards: torch.Tensor
     actions: torch.Tensor
     expert: torch.Tensor
+    expert_log_prob: torch.Tensor  # log pi_behaviour(a_E | s_t)
+    terminated: torch.Tensor
+    peer_values: Callable[[], Outputs] | None = None  # (V_peer(s_t), V_peer(s_{t+1})) before any update
 
 
 def env_reward(rollout: RolloutView) -> torch.Tensor:
     return rollout.env_rewards
 
 
+def expert_match(rollout: RolloutView) -> torch.Tensor:
+    """+1 where the action taken is the expert's, -1 elsewhere (scaled by its coefficient)."""
+    return (rollout.actions == rollout.expert).float() * 2.0 - 1.0
+
+
+def expert_log_prob(rollout: RolloutView) -> torch.Tensor:
+    """log pi(a_E | s_t) = -CE_t, per env (N-Distill+R, COSIL)."""
+    return rollout.expert_log_prob
+
+
+def peer_value_shaping(rollout: RolloutView) -> torch.Tensor:
+    """ELF: V_F(s_{t+1}) - V_F(s_t), undiscounted, zeroed on terminal steps (s_{t+1} would be the
+    next episode's start); a truncated step uses the true final observation for s_{t+1}."""
+    current, following = rollout.peer_values()
+    return (following - current) * (~rollout.terminated).float()
+
+
 REWARD_TERMS: dict[str, Callable[[RolloutView], torch.Tensor]] = {
     "env_reward": env_reward,
+    "expert_match": expert_match,
+    "expert_log_prob": expert_log_prob,
+    "peer_value_shaping": peer_value_shaping,
 }
 
 
-def weighted_loss(
-    terms: dict[str, torch.Tensor], coefficients: dict[str, float]
-) -> torch.Tensor:
-    """sum_k coef_k * mean(term_k): the one combiner of every algorithm."""
-    total = torch.zeros(())
-    for name, values in terms.items():
-        total = total + coefficients[name] * values.mean()
-    return total
-
-
-def shaped_reward(
-    rollout: RolloutView, rewards: tuple, config: dict
-) -> torch.Tensor:
+def shaped_reward(rollout: RolloutView, rewards: tuple, config: dict) -> torch.Tensor:
     """sum_k coef_k * reward_term_k (per step, per env); zero for streams without reward terms."""
+    return weighted_rewards(rollout, rewards, config, names=None)
+
+
+def weighted_rewards(rollout: RolloutView, rewards: tuple, config: dict, names: tuple | None) -> torch.Tensor:
     total = torch.zeros_like(rollout.env_rewards)
     for term in rewards:
-        total = total + float(config[term.coef]) * REWARD_TERMS[term.name](rollout)
+        if names is None or term.name in names:
+            total = total + float(config[term.coef]) * REWARD_TERMS[term.name](rollout)
     return total

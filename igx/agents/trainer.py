@@ -1,7 +1,9 @@
 """The one trainer every algorithm runs: collect -> shape rewards -> advantages -> update.
 
-The algorithm's streams (``igx.agents.spec``) say what differs; nothing below branches on the
-algorithm's name.
+The algorithm's streams (`igx.agents.spec`) say what differs; nothing below branches on the
+algorithm's name. Every active stream collects first (so reward terms that read a peer network,
+such as ELF's shaping, see it before this update), then the streams learn in table order (so
+ELF's explorer gate sees the follower just updated), as the original's iteration did.
 """
 
 from __future__ import annotations
@@ -16,8 +18,12 @@ from igx.agents import spec
 from igx.agents.evaluate import EvalResult, evaluate
 from igx.agents.gae import compute_gae
 from igx.agents.nets import ActorCritic, build_network
-from igx.agents.rollout import Collector, Rollout
-from igx.agents.terms import LOSS_TERMS, MinibatchView, RolloutView, shaped_reward, weighted_loss
+from igx.agents.policies import build_policy
+from igx.agents.rollout import Collector, Rollout, state_values
+from igx.agents.terms import LOSS_TERMS, MinibatchView, RolloutView, weighted_rewards
+from igx.agents.weights import WEIGHTS, weighted_loss
+
+TRAIN_ENVS, EVAL_ENVS, LEARNER_RNG, EVAL_RNG = 0, 1, 2, 3
 
 
 def seed_words(seed: int, stream: int, count: int = 1) -> list[int]:
@@ -32,14 +38,16 @@ def make_generator(seed_value: int) -> torch.Generator:
     return generator
 
 
-TRAIN_ENVS, EVAL_ENVS, LEARNER_RNG, EVAL_RNG = 0, 1, 2, 3
-
-
 @dataclass
 class StreamState:
     stream: spec.Stream
     collector: Collector
     optimizer: torch.optim.Optimizer
+
+
+def flat(tensor: torch.Tensor) -> torch.Tensor:
+    """(T, N, ...) -> (T*N, ...)"""
+    return tensor.reshape(-1, *tensor.shape[2:])
 
 
 class Trainer:
@@ -58,8 +66,7 @@ class Trainer:
         self.networks = self.build_networks(init_seed)
         self.streams = [self.build_stream(s) for s in self.algorithm.streams]
         self.eval_env = environments.make_vec(
-            config["env"], [np.random.SeedSequence([seed, EVAL_ENVS, j]) for j in range(int(config["eval_episodes"]))]
-        )
+            config["env"], [np.random.SeedSequence([seed, EVAL_ENVS, j]) for j in range(int(config["eval_episodes"]))])
 
     # -- construction -------------------------------------------------------------------------
     def train_env(self):
@@ -68,87 +75,108 @@ class Trainer:
 
     def build_networks(self, init_seed: int) -> dict[str, ActorCritic]:
         probe = self.train_env()
-        names = sorted({s.network for s in self.algorithm.streams})
         networks = {}
         with torch.random.fork_rng(devices=[]):  # initialise from the run's seed, never the global RNG
             torch.manual_seed(init_seed)
-            for name in names:
-                networks[name] = build_network(self.env_info.family, probe.num_actions,
-                                               int(self.config["hidden_size"]), probe)
+            for net in self.algorithm.networks:
+                networks[net.name] = build_network(self.env_info.family, probe.num_actions,
+                                                   int(self.config["hidden_size"]), probe, net.aux_policy)
         return networks
 
     def build_stream(self, stream: spec.Stream) -> StreamState:
         network = self.networks[stream.network]
-        optimizer = torch.optim.Adam(network.parameters(), lr=float(self.config["lr"]),
-                                     eps=float(self.config["adam_eps"]))
-        return StreamState(stream, Collector(self.train_env(), int(self.config["steps_per_env"])), optimizer)
+        optimizer = torch.optim.Adam(network.parameters(), lr=float(self.config["lr"]), eps=float(self.config["adam_eps"]))
+        env = self.train_env()
+        policy = build_policy(stream.data_policy, peer=self.networks.get(stream.peer), num_envs=env.num_envs,
+                              max_steps=env.max_steps, generator=self.generator)
+        return StreamState(stream, Collector(env, int(self.config["steps_per_env"]), policy), optimizer)
 
     @property
     def deployed(self) -> ActorCritic:
-        """The policy that is evaluated and shipped: the network of the last stream."""
-        return self.networks[self.algorithm.streams[-1].network]
+        """The policy that is evaluated and shipped (ELF: the explorer; ADVISOR: the main head)."""
+        return self.networks[self.algorithm.deployed]
 
     # -- one update ---------------------------------------------------------------------------
+    def window(self, stream: spec.Stream) -> tuple[float, float]:
+        return tuple(b if isinstance(b, float) else float(self.config[b]) for b in stream.window)
+
     def active_streams(self) -> list[StreamState]:
         progress = self.frames / float(self.config["frames"])
-        return [s for s in self.streams if s.stream.window[0] <= progress < s.stream.window[1]]
+        return [s for s in self.streams if self.window(s.stream)[0] <= progress < self.window(s.stream)[1]]
 
     def update(self) -> dict[str, float]:
-        """One collection and optimisation for every active stream; returns metric values."""
-        metrics: dict[str, float] = {}
+        """One collection per active stream, then one optimisation per active stream."""
         active = self.active_streams()
+        collected = [(s, s.collector.collect(self.networks[s.stream.network], self.generator)) for s in active]
+        self.share_episode_lengths(collected)
+        prepared = [(s, r, self.advantages(s, r)) for s, r in collected]
+        metrics: dict[str, float] = {}
         prefix_streams = len(self.streams) > 1
-        for state in active:
-            rollout = state.collector.collect(self.networks[state.stream.network], state.stream.data_policy, self.generator)
-            stream_metrics = self.learn(state, rollout)
+        for state, rollout, (rewards, advantages, returns) in prepared:
+            stream_metrics = self.optimise(state, rollout, advantages, returns)
+            stream_metrics.update(episode_metrics(rollout, rewards))
             prefix = f"{state.stream.name}/" if prefix_streams else ""
             metrics.update({f"{prefix}{k}": v for k, v in stream_metrics.items()})
             self.frames += rollout.num_samples
         self.updates += 1
         return metrics
 
-    def learn(self, state: StreamState, rollout: Rollout) -> dict[str, float]:
-        view = RolloutView(env_rewards=rollout.env_rewards, actions=rollout.actions, expert=rollout.expert)
-        rewards = shaped_reward(view, state.stream.rewards, self.config)
-        advantages, returns = compute_gae(rewards, rollout.values, rollout.next_values, rollout.terminated,
-                                          rollout.truncated, float(self.config["gamma"]), float(self.config["gae_lambda"]))
-        losses = self.optimise(state, rollout, advantages, returns)
-        metrics = {f"loss/{k}": v for k, v in losses.items()}
-        if rollout.episode_returns:
-            metrics["train/return_mean"] = float(np.mean(rollout.episode_returns))
-            metrics["train/episode_length_mean"] = float(np.mean(rollout.episode_lengths))
-            metrics["train/success_rate"] = float(np.mean(rollout.episode_successes))
-        metrics["train/reward_mean"] = float(rewards.mean())
-        return metrics
+    def share_episode_lengths(self, collected) -> None:
+        """ELF's switching horizon follows the episodes of the stream training its peer network."""
+        by_network = {s.stream.network: r for s, r in collected}
+        for state, _ in collected:
+            if state.stream.peer in by_network:
+                state.collector.policy.observe_peer_episodes(by_network[state.stream.peer].episode_lengths)
+
+    def rollout_view(self, state: StreamState, rollout: Rollout) -> RolloutView:
+        peer = self.networks.get(state.stream.peer)
+        return RolloutView(env_rewards=rollout.env_rewards, actions=rollout.actions, expert=rollout.expert,
+                           expert_log_prob=rollout.expert_log_prob, terminated=rollout.terminated,
+                           peer_values=(lambda: state_values(peer, rollout)) if peer is not None else None)
+
+    def advantages(self, state: StreamState, rollout: Rollout):
+        """Shaped rewards, GAE advantages (own-step excluded terms removed) and value targets."""
+        view = self.rollout_view(state, rollout)
+        rewards = weighted_rewards(view, state.stream.rewards, self.config, names=None)
+        advantages, _ = compute_gae(rewards, rollout.values, rollout.next_values, rollout.terminated,
+                                    rollout.truncated, float(self.config["gamma"]), float(self.config["gae_lambda"]))
+        if state.stream.immediate_excluded:  # N-Distill: -H_{t+1} + r_t, the step's own CE taken out
+            advantages = advantages - weighted_rewards(view, state.stream.rewards, self.config,
+                                                       names=state.stream.immediate_excluded)
+        return rewards, advantages, rollout.values + advantages
 
     def optimise(self, state: StreamState, rollout: Rollout, advantages, returns) -> dict[str, float]:
         network = self.networks[state.stream.network]
-        flat = lambda t: t.reshape(-1, *t.shape[2:])  # noqa: E731 - (T, N, ...) -> (T*N, ...)
+        peer = self.networks.get(state.stream.peer)
         obs = {k: flat(v) for k, v in rollout.obs.items()}
-        records = {name: flat(t) for name, t in (("actions", rollout.actions), ("expert", rollout.expert),
-                                                 ("old_log_prob", rollout.log_probs), ("old_values", rollout.values),
-                                                 ("advantages", advantages), ("returns", returns))}
-        coefficients = {t.name: float(self.config[t.coef]) for t in state.stream.losses}
-        sums = {t.name: 0.0 for t in state.stream.losses}
-        batch, size = rollout.num_samples, int(self.config["minibatch_size"])
-        steps = 0
+        records = {name: flat(t) for name, t in (
+            ("actions", rollout.actions), ("expert", rollout.expert), ("old_log_prob", rollout.log_probs),
+            ("old_values", rollout.values), ("advantages", advantages), ("returns", returns),
+            ("controlled", rollout.controlled))}
+        losses = state.stream.losses
+        coefficients = {t.name: float(self.config[t.coef]) for t in losses}
+        sums = {t.name: 0.0 for t in losses}
+        batch, size, steps = rollout.num_samples, int(self.config["minibatch_size"]), 0
         for _ in range(int(self.config["epochs"])):
             order = torch.randperm(batch, generator=self.generator)
             for start in range(0, batch - size + 1, size):
                 rows = order[start:start + size]
-                logits, values = network({k: v[rows] for k, v in obs.items()})
-                mb = MinibatchView(logits=logits, values=values, clip_eps=float(self.config["clip_eps"]),
+                mb_obs = {k: v[rows] for k, v in obs.items()}
+                logits, values, aux_logits = network.outputs(mb_obs)
+                mb = MinibatchView(logits=logits, values=values, aux_logits=aux_logits,
+                                   clip_eps=float(self.config["clip_eps"]), peer=peer_outputs(peer, mb_obs),
                                    **{k: v[rows] for k, v in records.items()})
-                terms = {t.name: LOSS_TERMS[t.name](mb) for t in state.stream.losses}
-                loss = weighted_loss(terms, coefficients)
+                terms = {t.name: LOSS_TERMS[t.name](mb) for t in losses}
+                weights = {t.name: WEIGHTS[t.weight](mb, self.config) for t in losses if t.weight}
+                loss = weighted_loss(terms, coefficients, weights)
                 state.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(network.parameters(), float(self.config["max_grad_norm"]))
                 state.optimizer.step()
-                for name, values_ in terms.items():
-                    sums[name] += float(values_.detach().mean())
+                for name, term_values in terms.items():
+                    sums[name] += float(term_values.detach().mean())
                 steps += 1
-        return {name: total / max(steps, 1) for name, total in sums.items()}
+        return {f"loss/{name}": total / max(steps, 1) for name, total in sums.items()}
 
     def evaluate(self) -> EvalResult:
         return evaluate(self.deployed, self.eval_env, self.eval_generator, self.frames)
@@ -181,3 +209,27 @@ class Trainer:
         self.eval_env.load_state_dict(decode(state["eval_env"]))
         self.generator.set_state(state["generator"])
         self.eval_generator.set_state(state["eval_generator"])
+
+
+def peer_outputs(peer: ActorCritic | None, obs: dict[str, torch.Tensor]):
+    """A lazily evaluated, cached, gradient-free forward of the peer network on a minibatch."""
+    if peer is None:
+        return None
+    cache: list = []
+
+    def outputs():
+        if not cache:
+            with torch.no_grad():
+                cache.append(peer(obs))
+        return cache[0]
+
+    return outputs
+
+
+def episode_metrics(rollout: Rollout, rewards: torch.Tensor) -> dict[str, float]:
+    metrics = {"train/reward_mean": float(rewards.mean())}
+    if rollout.episode_returns:
+        metrics["train/return_mean"] = float(np.mean(rollout.episode_returns))
+        metrics["train/episode_length_mean"] = float(np.mean(rollout.episode_lengths))
+        metrics["train/success_rate"] = float(np.mean(rollout.episode_successes))
+    return metrics

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from igx.agents import terms
+from igx.agents import terms, weights
 from igx.agents.sampling import log_prob, sample_actions
 
 
@@ -16,7 +16,7 @@ def view(logits, actions, old_log_prob, advantages, values=None, old_values=None
         logits=logits, values=zeros if values is None else values, actions=actions,
         expert=actions if expert is None else expert, old_log_prob=old_log_prob,
         old_values=zeros if old_values is None else old_values, advantages=advantages,
-        returns=zeros if returns is None else returns, clip_eps=0.2,
+        returns=zeros if returns is None else returns, clip_eps=0.2, controlled=torch.ones(n, dtype=torch.bool),
     )
 
 
@@ -49,7 +49,7 @@ def test_expert_ce_is_minus_log_prob_of_the_label():
 
 
 def test_weighted_loss_sums_coefficient_times_mean():
-    total = terms.weighted_loss({"a": torch.tensor([1.0, 3.0]), "b": torch.tensor([4.0])}, {"a": 0.5, "b": -0.25})
+    total = weights.weighted_loss({"a": torch.tensor([1.0, 3.0]), "b": torch.tensor([4.0])}, {"a": 0.5, "b": -0.25})
     assert total.item() == pytest.approx(0.5 * 2.0 - 0.25 * 4.0)
 
 

@@ -1,0 +1,67 @@
+"""Per-sample weights of loss terms, and the one combiner that weighs and sums the terms.
+
+A weight is either a soft weight (the term's mean of w * term) or a mask (the term is averaged
+over the masked samples only, as the original normalised ELF's gated and masked terms).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+
+from igx.agents.sampling import log_prob
+from igx.agents.terms import MinibatchView
+
+MASK_EPS = 1e-6
+Weight = tuple[torch.Tensor, bool]  # (weights, is_mask)
+
+
+def advisor_imitation_weight(mb: MinibatchView, config: dict) -> torch.Tensor:
+    """w = pi_aux(a_E)^alpha = exp(-alpha KL(onehot(a_E) || pi_aux)), detached (decisions.md)."""
+    return torch.exp(float(config["advisor_alpha"]) * log_prob(mb.aux_logits, mb.expert)).detach()
+
+
+def advisor_imitation(mb: MinibatchView, config: dict) -> Weight:
+    return advisor_imitation_weight(mb, config), False
+
+
+def advisor_rl(mb: MinibatchView, config: dict) -> Weight:
+    return 1.0 - advisor_imitation_weight(mb, config), False
+
+
+def own_control(mb: MinibatchView, config: dict) -> Weight:
+    """ELF's follower learns values only where it was in control (on-policy returns)."""
+    return mb.controlled.float(), True
+
+
+def peer_gate(mb: MinibatchView, config: dict) -> Weight:
+    """ELF's gate: imitate the follower where its value says it wins (strict >, as the code)."""
+    _, peer_values = mb.peer()
+    return (peer_values > float(config["winning_threshold"])).float(), True
+
+
+WEIGHTS: dict[str, Callable[[MinibatchView, dict], Weight]] = {
+    "advisor_imitation": advisor_imitation,
+    "advisor_rl": advisor_rl,
+    "own_control": own_control,
+    "peer_gate": peer_gate,
+}
+
+
+def reduce(values: torch.Tensor, weight: Weight | None) -> torch.Tensor:
+    if weight is None:
+        return values.mean()
+    w, is_mask = weight
+    if is_mask:
+        return (w * values).sum() / (w.sum() + MASK_EPS)
+    return (w * values).mean()
+
+
+def weighted_loss(terms: dict[str, torch.Tensor], coefficients: dict[str, float],
+                  weights: dict[str, Weight | None] | None = None) -> torch.Tensor:
+    """sum_k coef_k * reduce(term_k, weight_k): the one combiner of every algorithm."""
+    total = torch.zeros(())
+    for name, values in terms.items():
+        total = total + coefficients[name] * reduce(values, (weights or {}).get(name))
+    return total
