@@ -111,6 +111,24 @@ class Bootstrap:
         return Interval(float(estimate), float(low), float(high), self.level, self.resamples, self.seed)
 
 
+def percentile_band(samples: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column percentile interval of bootstrap `samples` (resamples, points): (low, high).
+
+    The same values as np.percentile's default (linear) method, read off the transposed,
+    contiguous samples sorted along their rows: numpy's vectorised sort beats its selection
+    (np.percentile, np.partition) along axis 0 several times over on a whole curve.
+    """
+    by_point = np.ascontiguousarray(np.asarray(samples, dtype=float).T)
+    count = by_point.shape[1]
+    tail = (1.0 - level) / 2.0
+    positions = np.array([tail, 1.0 - tail]) * (count - 1)
+    below = np.floor(positions).astype(int)
+    above = np.minimum(below + 1, count - 1)
+    ordered = np.sort(by_point, axis=1)
+    values = ordered[:, below] + (positions - below) * (ordered[:, above] - ordered[:, below])
+    return values[:, 0], values[:, 1]
+
+
 def resample_indices(rng: np.random.Generator, runs: int, resamples: int) -> np.ndarray:
     """(resamples, runs) indices drawn with replacement: row r is the r-th bootstrap sample."""
     return rng.integers(0, runs, size=(resamples, runs))
@@ -128,7 +146,9 @@ def resampled_means(values: np.ndarray, rng: np.random.Generator, resamples: int
     offsets = (np.arange(resamples)[:, None] * runs + picks).ravel()
     counts = np.bincount(offsets, minlength=resamples * runs).reshape(resamples, runs)
     flat = values.reshape(runs, -1)
-    return (counts @ flat / runs).reshape((resamples, *values.shape[1:]))
+    # einsum's own loop, not BLAS: tiny products pay more for BLAS threads than they save
+    means = np.einsum("rn,np->rp", counts.astype(float), flat) / runs
+    return means.reshape((resamples, *values.shape[1:]))
 
 
 def mean_samples(values: np.ndarray, bootstrap: Bootstrap, *key: str) -> np.ndarray:

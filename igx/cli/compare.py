@@ -1,0 +1,201 @@
+"""`igx compare`: tables, Figure 2 and the paper's claims, from whatever the registry holds.
+
+Reads the registry only; never imports torch (igx.report needs none).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from igx.cli import output
+from igx.errors import ConfigError
+
+FORMATS = ("json", "csv", "markdown", "latex")
+
+
+def resolve_envs(names: list[str] | None) -> list[str] | None:
+    """Canonical environment ids; the ViZDoom rooms of Figure 2 are accepted before they exist."""
+    if not names:
+        return None
+    import environments
+    from igx.report import grid
+
+    rooms = dict(grid.VIZDOOM_ROOMS)
+    resolved = []
+    for name in names:
+        if name.strip().lower() in rooms:
+            resolved.append(name.strip().lower())
+            continue
+        try:
+            resolved.append(environments.resolve_env_id(name))
+        except environments.UnknownEnvironment as exc:
+            raise ConfigError(f"{exc} (or a ViZDoom room: {', '.join(rooms)})") from None
+    return resolved
+
+
+def resolve_algos(names: list[str] | None) -> list[str] | None:
+    """Canonical algorithm ids: the Figure-2 grid and its extras, or any alias `igx algos` knows."""
+    if not names:
+        return None
+    from igx.report import grid
+
+    known = [style.id for style in (*grid.FIGURE2_ALGORITHMS, *grid.EXTRA_ALGORITHMS)]
+    resolved = []
+    for name in names:
+        key = name.strip().lower()
+        if key in known:
+            resolved.append(key)
+            continue
+        from igx.cli.choices import resolve_algorithm
+
+        try:
+            resolved.append(resolve_algorithm(key))
+        except ConfigError:
+            raise ConfigError(f"unknown algorithm {name!r}; valid: {', '.join(known)}") from None
+    return resolved
+
+
+def notice(text: str) -> None:
+    """A note on stderr, shown literally: "[group abc]" in it is no Rich markup."""
+    from rich.markup import escape
+
+    output.notice(escape(text))
+
+
+def chosen_format(as_json: bool, as_csv: bool, as_markdown: bool, as_latex: bool) -> str | None:
+    chosen = [name for name, flag in zip(FORMATS, (as_json, as_csv, as_markdown, as_latex)) if flag]
+    if len(chosen) > 1:
+        raise ConfigError(f"choose one output format, not {' and '.join('--' + c for c in chosen)}")
+    return chosen[0] if chosen else None
+
+
+def check_options(figure: int | None, claims: bool, band: str, resamples: int, frames_at: int | None) -> None:
+    if figure is not None and figure != 2:
+        raise ConfigError(f"--figure {figure}: igx draws the paper's Figure 2 only (--figure 2)")
+    if figure is not None and claims:
+        raise ConfigError("--figure and --claims are separate reports: choose one")
+    from igx.report.figure import BANDS
+
+    if band not in BANDS:
+        raise ConfigError(f"--band {band!r}: one of {', '.join(BANDS)}")
+    if resamples < 1:
+        raise ConfigError(f"--resamples must be at least 1, got {resamples}")
+    if frames_at is not None and frames_at < 1:
+        raise ConfigError(f"--frames-at must be at least 1, got {frames_at}")
+
+
+def compare_command(
+    figure: Optional[int] = typer.Option(None, "--figure", help="Draw the paper's Figure N (2: every environment x algorithm) as PNG and PDF instead of printing tables."),
+    claims: bool = typer.Option(False, "--claims", help="Evaluate every claim of the paper (S1-S4, M1-M10, V1-V2, G1-G2) against the registry."),
+    band: str = typer.Option("ci", "--band", help="Figure band: 'ci' (95% bootstrap CI of the mean over seeds) or 'std' (the paper's +/- population std)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Where to save the figure (PNG and PDF; a .png/.pdf suffix or a directory); default $IGX_HOME/figures/figure2."),
+    envs: Optional[list[str]] = typer.Option(None, "--env", help="Only this environment (repeatable)."),
+    algos: Optional[list[str]] = typer.Option(None, "--algo", help="Only this algorithm (repeatable)."),
+    group: Optional[str] = typer.Option(None, "--group", help="Only this configuration group (hash, see `igx ls --json`)."),
+    frames_at: Optional[int] = typer.Option(None, "--frames-at", help="Use only evaluation points at frames <= N."),
+    include_running: bool = typer.Option(False, "--include-running", help="Count running, interrupted and lost runs too (their points so far); default: finished runs only."),
+    resamples: int = typer.Option(2000, "--resamples", help="Bootstrap resamples for every interval."),
+    bootstrap_seed: int = typer.Option(0, "--bootstrap-seed", help="Seed of the bootstrap (intervals are reproducible for a given seed)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    as_csv: bool = typer.Option(False, "--csv", help="Print CSV (long format: one row per estimate)."),
+    as_markdown: bool = typer.Option(False, "--markdown", help="Print Markdown tables."),
+    as_latex: bool = typer.Option(False, "--latex", help="Print LaTeX tables (booktabs)."),
+) -> None:
+    """Compare algorithms across seeds: final return and AUC with 95% CIs, IQM, optimality gap,
+    probability of improvement; or draw Figure 2 (--figure 2); or judge the paper's claims (--claims)."""
+    check_options(figure, claims, band, resamples, frames_at)
+    fmt = chosen_format(as_json, as_csv, as_markdown, as_latex)
+    from igx.cli.listing import open_registry_for_reading
+    from igx.report.pipeline import Query
+    from igx.report.stats import Bootstrap
+
+    query = Query(resolve_envs(envs), resolve_algos(algos), group, include_running, frames_at)
+    bootstrap = Bootstrap(resamples=resamples, seed=bootstrap_seed)
+    registry = open_registry_for_reading()
+    if figure is not None:
+        if fmt not in (None, "json"):
+            raise ConfigError(f"--figure writes PNG and PDF; --{fmt} applies to tables (use --json or nothing)")
+        draw_figure(registry, query, band, bootstrap, out, fmt)
+    elif claims:
+        from igx.report.pipeline import judge_claims
+
+        print_claims(judge_claims(registry, query, bootstrap), fmt)
+    else:
+        from igx.report.pipeline import compare
+
+        print_comparison(compare(registry, query, bootstrap), fmt)
+
+
+def draw_figure(registry, query, band: str, bootstrap, out: Path | None, fmt: str | None) -> None:
+    from igx.report.pipeline import figure2
+    from igx.report.summary import bootstrap_json
+    from igx.runs import paths
+
+    result = figure2(registry, query, band=band, bootstrap=bootstrap, out=out, home=paths.igx_home())
+    commands = [annotate_command(line) for line in result.commands]
+    if fmt == "json":
+        output.print_json({**result.to_json(), "commands": commands, "band": band,
+                           "bootstrap": bootstrap_json(bootstrap)})
+        return
+    for path in result.paths:
+        output.stdout.print(str(path), highlight=False, markup=False, soft_wrap=True)
+    for note in result.notes:
+        notice(note)
+    if commands:
+        output.stdout.print("# igx run lines that would fill the grid's gaps:", highlight=False, markup=False)
+        for line in commands:
+            output.stdout.print(line, highlight=False, markup=False, soft_wrap=True)
+
+
+def annotate_command(line: str) -> str:
+    """Mark `igx run` lines whose algorithm this build cannot train yet (igx.agents.spec is data)."""
+    from igx.agents import spec
+
+    algo = line.split("--algo ", 1)[1].split()[0]
+    return line if algo in spec.algorithm_ids() else f"{line}  # {algo}: not in this build yet"
+
+
+def print_tables(tables, notes: list[str], fmt: str | None, rows_for_csv) -> None:
+    """Tables in the chosen format on stdout; notes inside Rich and Markdown output, on stderr
+    where they would break the format (CSV, LaTeX)."""
+    import sys
+
+    from igx.report import tables as render
+
+    if fmt is None:
+        for table in render.render_rich(tables):
+            output.stdout.print(table)
+        for note in notes:
+            output.stdout.print(f"note: {note}", style="dim", markup=False, highlight=False)
+        return
+    if fmt == "markdown":
+        sys.stdout.write(render.render_markdown(tables, notes))
+        return
+    sys.stdout.write(render.render_csv(rows_for_csv()) if fmt == "csv" else render.render_latex(tables))
+    for note in notes:
+        notice(note)
+
+
+def print_comparison(comparison, fmt: str | None) -> None:
+    from igx.report import tables
+
+    if fmt == "json":
+        output.print_json(comparison.to_json())
+        return
+    if not comparison.summaries:
+        output.notice("no runs to compare (start some with `igx run`, or check the filters)")
+    print_tables(tables.comparison_tables(comparison) if comparison.summaries else [],
+                 comparison.notes, fmt, lambda: tables.tidy_rows(comparison))
+
+
+def print_claims(report, fmt: str | None) -> None:
+    from igx.report import claim_tables
+
+    if fmt == "json":
+        output.print_json(report.to_json())
+        return
+    notes = [*report.notes, *claim_tables.claims_warnings(report)]
+    print_tables(claim_tables.claims_tables(report), notes, fmt, lambda: claim_tables.claims_rows(report))
