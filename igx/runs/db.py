@@ -50,7 +50,7 @@ class Database:
 
     def __init__(self, url: str, *, retry_seconds: float = RETRY_SECONDS) -> None:
         self.url = url
-        parsed = sa.make_url(url)
+        parsed = with_default_driver(sa.make_url(url))
         self.display_url = parsed.render_as_string(hide_password=True)
         self.dialect = parsed.get_backend_name()
         self.retry_seconds = retry_seconds
@@ -147,11 +147,29 @@ def open_database(url: str, *, retry_seconds: float = RETRY_SECONDS) -> Database
     file whose directory cannot be created."""
     try:
         db = Database(url, retry_seconds=retry_seconds)
-    except (sa.exc.ArgumentError, ImportError) as exc:
+    except ImportError as exc:
+        raise ConfigError(_missing_driver(url, exc)) from exc
+    except sa.exc.ArgumentError as exc:
         raise ConfigError(f"cannot use registry URL {_without_password(url)}: {exc}") from exc
     if db.sqlite_path is not None and not db.sqlite_path.exists():
         paths.ensure_dir(db.sqlite_path.parent, what="registry directory")
     return db
+
+
+def with_default_driver(parsed: sa.URL) -> sa.URL:
+    """A bare `postgresql://` URL means psycopg (3), the driver `igx[postgres]` installs;
+    SQLAlchemy's own default would be psycopg2. An explicit `postgresql+driver://` is kept."""
+    if parsed.drivername == "postgresql":
+        return parsed.set(drivername="postgresql+psycopg")
+    return parsed
+
+
+def _missing_driver(url: str, exc: ImportError) -> str:
+    shown = _without_password(url)
+    if url.startswith("postgresql"):
+        driver = exc.name or "psycopg"
+        return f"registry URL {shown} needs the PostgreSQL driver {driver}: pip install 'igx[postgres]'"
+    return f"cannot use registry URL {shown}: {exc}"
 
 
 def _without_password(url: str) -> str:

@@ -1,5 +1,8 @@
 """Where igx keeps its data: `IGX_HOME` (registry.db, runs/<id>/) and the registry URL.
 
+Run directories live under `$IGX_STORAGE` when it is set (`igx run --storage PATH` sets it for the
+workers it starts): with Ray it must be a path every node sees. Otherwise under `<igx_home>/runs`.
+
 Resolving a path never touches the disk; only `ensure_dir` (used when something must be created)
 does, so that reading an existing read-only registry works from an unwritable directory.
 """
@@ -13,6 +16,7 @@ from igx.errors import ConfigError
 
 HOME_ENV = "IGX_HOME"
 DATABASE_URL_ENV = "IGX_DATABASE_URL"
+STORAGE_ENV = "IGX_STORAGE"
 DEFAULT_HOME = "igx-runs"  # in the working directory, like MLflow's ./mlruns
 REGISTRY_FILE = "registry.db"
 
@@ -31,9 +35,15 @@ def database_url() -> str:
     return f"sqlite:///{igx_home() / REGISTRY_FILE}"
 
 
+def storage_root() -> Path:
+    """Where run directories live: `$IGX_STORAGE`, else `<igx_home>/runs`, as an absolute path."""
+    raw = os.environ.get(STORAGE_ENV)
+    return Path(raw).expanduser().resolve() if raw else igx_home() / "runs"
+
+
 def run_dir(run_id: str, *, create: bool = False) -> Path:
-    """`<igx_home>/runs/<run_id>`, the run's checkpoints and logs; created on request."""
-    path = igx_home() / "runs" / run_id
+    """`<storage_root>/<run_id>`, the run's checkpoints and logs; created on request."""
+    path = storage_root() / run_id
     if create:
         ensure_dir(path, what="run directory")
     return path

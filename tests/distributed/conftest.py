@@ -1,0 +1,73 @@
+"""The real things, started once per test session on loopback: a PostgreSQL server and a Ray cluster.
+
+Missing dependencies fail these tests with what to install; they never skip, since a skipped test
+would hide a regression (CI installs `.[test,ray,postgres]` and Debian's `postgresql`).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))  # helpers beside this file, in spawned children too
+
+from pgserver import INSTALL_HINT, PostgresServer, server_binaries, server_user  # noqa: E402
+
+# Ray otherwise advertises the machine's outward address; this makes it bind and advertise
+# 127.0.0.1, so every byte between driver, GCS, raylet and workers stays on loopback. It must be set
+# before Ray is first imported, and subprocess drivers inherit it.
+RAY_LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+RAY_CPUS = 2  # this machine's size: two runs train at once, a third waits as a pending task
+
+
+def require(module: str, extra: str):
+    try:
+        return __import__(module)
+    except ImportError:
+        pytest.fail(f"{module} is not installed: pip install '.[{extra}]' (the distributed tests need it)",
+                    pytrace=False)
+
+
+@pytest.fixture(scope="session")
+def postgres_server():
+    require("psycopg", "postgres")
+    binaries = server_binaries()
+    if binaries is None:
+        pytest.fail(f"no PostgreSQL server binaries found: {INSTALL_HINT}", pytrace=False)
+    server = PostgresServer(binaries, server_user()).start()
+    yield server
+    server.stop()
+
+
+@pytest.fixture
+def pg_url(postgres_server):
+    """A fresh, empty PostgreSQL database for one test."""
+    return postgres_server.new_database()
+
+
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """A local Ray cluster bound to 127.0.0.1; this process is its first driver. Yields the
+    address other drivers (`igx run --ray-address`, RAY_ADDRESS) attach to."""
+    os.environ.update(RAY_LOOPBACK_ENV)
+    ray = require("ray", "ray")
+    from ray._private import ray_constants
+
+    assert not ray_constants.ENABLE_RAY_CLUSTER, "ray was imported before the loopback setting"
+    ray.init(num_cpus=RAY_CPUS, include_dashboard=False, _node_ip_address="127.0.0.1",
+             object_store_memory=200 * 2**20, logging_level="WARNING", log_to_driver=False)
+    yield ray.get_runtime_context().gcs_address
+    ray.shutdown()
+
+
+@pytest.fixture
+def cluster_home(tmp_path, monkeypatch, pg_url):
+    """IGX_HOME in a temp folder, the registry on PostgreSQL, storage in a folder of its own."""
+    monkeypatch.setenv("IGX_HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("IGX_DATABASE_URL", pg_url)
+    monkeypatch.delenv("IGX_STORAGE", raising=False)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    return tmp_path
