@@ -7,8 +7,10 @@ import functools
 import typer
 
 from igx.cli.catalog import algos_command, envs_app
+from igx.cli.compare import compare_command
 from igx.cli.listing import info_command, ls_command, show_command
 from igx.cli.manage import rm_command, stop_command
+from igx.cli.replay import replay_command
 from igx.cli.run import resume_command, run_command
 
 EXIT_USAGE = 2
@@ -40,7 +42,8 @@ app = typer.Typer(
 )
 for name, command in (("run", run_command), ("resume", resume_command), ("ls", ls_command),
                       ("show", show_command), ("stop", stop_command), ("rm", rm_command),
-                      ("info", info_command), ("algos", algos_command)):
+                      ("info", info_command), ("algos", algos_command), ("compare", compare_command),
+                      ("replay", replay_command)):
     app.command(name)(guarded(command))
 for registered in envs_app.registered_commands:
     registered.callback = guarded(registered.callback)

@@ -145,6 +145,7 @@ def info_command(as_json: bool = typer.Option(False, "--json", help="Print a JSO
         "igx": __version__,
         "igx_home": str(paths.igx_home()),
         "database_url": paths.database_url(),
+        "storage": str(paths.storage_root()),
         "python": platform.python_version(),
         **{name: package_version(name) for name in ("torch", "gymnasium", "minigrid", "sqlalchemy", "typer", "numpy")},
     }

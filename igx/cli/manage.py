@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import typer
 
@@ -44,6 +45,7 @@ def rm_command(
         output.notice("nothing deleted")
         raise typer.Exit(1)
     registry.delete_runs([r.id for r in runs])
-    for run in runs:
-        shutil.rmtree(run_dir(run.id), ignore_errors=True)
+    for run in runs:  # the checkpoint's folder: runs may live under another --storage
+        folder = Path(run.checkpoint).parent if run.checkpoint else run_dir(run.id)
+        shutil.rmtree(folder, ignore_errors=True)
     output.notice(f"deleted {len(runs)} run(s)")

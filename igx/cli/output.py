@@ -10,6 +10,7 @@ import sys
 from datetime import datetime, timezone
 
 from rich.console import Console
+from rich.markup import escape
 
 stdout = Console(soft_wrap=True)
 stderr = Console(stderr=True, soft_wrap=True)
@@ -20,11 +21,11 @@ def print_json(value) -> None:
 
 
 def notice(message: str) -> None:
-    stderr.print(f"[dim]igx:[/dim] {message}", highlight=False)
+    stderr.print(f"[dim]igx:[/dim] {escape(message)}", highlight=False)
 
 
 def error(message: str) -> None:
-    stderr.print(f"[bold red]error:[/bold red] {message}", highlight=False, markup=True)
+    stderr.print(f"[bold red]error:[/bold red] {escape(message)}", highlight=False, markup=True)
 
 
 def age(moment: datetime | None, now: datetime | None = None) -> str:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import os
 import signal
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
 from typing import Optional
 
 import typer
@@ -55,20 +58,86 @@ def plan_seeds(registry, runs) -> tuple[list[str], list[str]]:
     return to_train, report
 
 
-def execute(registry, run_ids: list[str], jobs: int, batch_seeds: int, threads: int) -> int:
+# -- where workers run and where their files go (issue #8): --executor, --storage ------------------
+
+class ExecutorKind(str, Enum):
+    local = "local"
+    ray = "ray"
+
+
+EXECUTOR_OPTION = typer.Option(ExecutorKind.local, "--executor", help="Where workers run: local processes, or one Ray task per batch on a Ray cluster (pip install 'igx\\[ray]').")
+RAY_ADDRESS_OPTION = typer.Option(None, "--ray-address", help="Ray cluster for --executor ray (auto, HOST:6379, ray://...); default $RAY_ADDRESS, else a local Ray started for this command.")
+CPUS_PER_RUN_OPTION = typer.Option(None, "--cpus-per-run", help="CPUs Ray reserves for each worker task (one batch of --batch-seeds runs); default 1.")
+GPUS_PER_RUN_OPTION = typer.Option(None, "--gpus-per-run", help="GPUs Ray reserves for each worker task; default 0.")
+STORAGE_OPTION = typer.Option(None, "--storage", help="Directory for checkpoints and run logs (default $IGX_STORAGE, else $IGX_HOME/runs); with Ray, a path every node sees.")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """The command's executor options, checked before anything is queued."""
+
+    executor: ExecutorKind = ExecutorKind.local
+    ray_address: Optional[str] = None
+    cpus_per_run: Optional[float] = None
+    gpus_per_run: Optional[float] = None
+    storage: Optional[Path] = None
+
+    def __post_init__(self) -> None:
+        ray_only = (("--ray-address", self.ray_address), ("--cpus-per-run", self.cpus_per_run),
+                    ("--gpus-per-run", self.gpus_per_run))
+        given = [flag for flag, value in ray_only if value is not None]
+        if self.executor == ExecutorKind.local and given:
+            raise ConfigError(f"{given[0]} applies to --executor ray only")
+        if self.cpus_per_run is not None and self.cpus_per_run <= 0:
+            raise ConfigError(f"--cpus-per-run must be positive, got {self.cpus_per_run:g}")
+        if self.gpus_per_run is not None and self.gpus_per_run < 0:
+            raise ConfigError(f"--gpus-per-run must not be negative, got {self.gpus_per_run:g}")
+        if self.executor == ExecutorKind.ray:
+            from igx.runs.ray_executor import import_ray
+
+            import_ray()  # says what to install before anything is queued
+
+
+def make_executor(placement: Placement, jobs: int, batch_seeds: int, threads: int):
+    if placement.executor == ExecutorKind.ray:  # --jobs does not apply: the cluster's free CPUs decide
+        from igx.runs.ray_executor import RayExecutor
+
+        return RayExecutor(address=placement.ray_address, batch_seeds=batch_seeds, threads_per_run=threads,
+                           cpus_per_run=placement.cpus_per_run or 1.0, gpus_per_run=placement.gpus_per_run or 0.0,
+                           notify=output.notice)
+    from igx.runs.executor import LocalExecutor
+
+    return LocalExecutor(jobs=jobs, batch_seeds=batch_seeds, threads_per_run=threads)
+
+
+def execute(registry, run_ids: list[str], jobs: int, batch_seeds: int, threads: int,
+            placement: Placement = Placement()) -> int:
     """Start workers for `run_ids`, show the live display, return the command's exit code."""
     from igx.cli.live import watch
-    from igx.runs import paths
-    from igx.runs.executor import LocalExecutor
+    from igx.runs import paths, storage
 
     if not run_ids:
         return exit_code_for(registry, [])
-    executor = LocalExecutor(jobs=jobs, batch_seeds=batch_seeds, threads_per_run=threads)
-    executor.start(run_ids, registry.url, paths.igx_home())
-    stopped_by = watch(registry, executor, run_ids)
+    root = storage.resolve(placement.storage)
+    storage.check_checkpoints_reachable(registry, run_ids, root)
+    with storage.storage_for_command(root):  # workers inherit it as IGX_STORAGE
+        executor = make_executor(placement, jobs, batch_seeds, threads)
+        executor.start(run_ids, registry.url, paths.igx_home())
+        stopped_by = watch(registry, executor, run_ids)
+    mark_orphans(registry, run_ids)
     if stopped_by is not None:
         return EXIT_CODES.get(stopped_by, 130)
     return exit_code_for(registry, run_ids)
+
+
+def mark_orphans(registry, run_ids: list[str]) -> None:
+    """Runs still `running` after every worker of this command exited, whose process is gone
+    (killed, crashed hard), are lost now rather than after the 60 s heartbeat rule."""
+    from igx.runs.liveness import process_alive
+
+    for run in (registry.get(rid) for rid in run_ids):
+        if run.status == "running" and process_alive(run.host, run.pid, run.pid_start_time) is False:
+            registry.set_status(run.id, "lost", message=f"worker pid {run.pid} exited without finishing")
 
 
 def exit_code_for(registry, run_ids: list[str]) -> int:
@@ -76,7 +145,10 @@ def exit_code_for(registry, run_ids: list[str]) -> int:
     for run in runs:
         if run.status == "failed":
             output.error(f"{run.name} ({run.id}) failed: {last_line(run.error)}; see `igx show {run.id}`")
-    if any(r.status in ("failed", "lost") for r in runs):
+    for run in runs:
+        if run.status == "lost":
+            output.error(f"{run.name} ({run.id}) was lost: its worker died; `igx resume {run.id}` continues it")
+    if any(r.status in ("failed", "lost", "queued", "running") for r in runs):
         return 1
     if any(r.status == "interrupted" for r in runs):
         return 130
@@ -110,6 +182,11 @@ def run_command(
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores)."),
     batch_seeds: int = typer.Option(1, "--batch-seeds", help="Seeds of one group a worker trains together."),
     threads_per_run: int = typer.Option(1, "--threads-per-run", help="torch threads per worker process."),
+    executor: ExecutorKind = EXECUTOR_OPTION,
+    ray_address: Optional[str] = RAY_ADDRESS_OPTION,
+    cpus_per_run: Optional[float] = CPUS_PER_RUN_OPTION,
+    gpus_per_run: Optional[float] = GPUS_PER_RUN_OPTION,
+    storage: Optional[Path] = STORAGE_OPTION,
 ) -> None:
     """Train ALGO on ENV for N seeds; re-running the same command resumes or skips what exists."""
     from igx.agents.config import resolve
@@ -117,6 +194,7 @@ def run_command(
     from igx.runs.records import NewRun
 
     check_counts(seeds, jobs, batch_seeds, threads_per_run)
+    placement = Placement(executor, ray_address, cpus_per_run, gpus_per_run, storage)
     algo_id = resolve_algorithm(algo)
     env_id, family = resolve_environment(env)
     resolved = resolve(algo_id, env_id, family, build_overrides(frames, eval_every, eval_episodes, sets))
@@ -130,7 +208,7 @@ def run_command(
     to_train, report = plan_seeds(registry, runs)
     for line in report:
         output.notice(line)
-    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run))
+    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run, placement))
 
 
 def resume_command(
@@ -138,9 +216,15 @@ def resume_command(
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores)."),
     batch_seeds: int = typer.Option(1, "--batch-seeds", help="Seeds of one group a worker trains together."),
     threads_per_run: int = typer.Option(1, "--threads-per-run", help="torch threads per worker process."),
+    executor: ExecutorKind = EXECUTOR_OPTION,
+    ray_address: Optional[str] = RAY_ADDRESS_OPTION,
+    cpus_per_run: Optional[float] = CPUS_PER_RUN_OPTION,
+    gpus_per_run: Optional[float] = GPUS_PER_RUN_OPTION,
+    storage: Optional[Path] = STORAGE_OPTION,
 ) -> None:
     """Resume runs from their last checkpoint (all interrupted, failed and lost runs by default)."""
     check_counts(1, jobs, batch_seeds, threads_per_run)
+    placement = Placement(executor, ray_address, cpus_per_run, gpus_per_run, storage)
     registry = open_registry()
     registry.mark_lost()
     if ids:
@@ -155,4 +239,4 @@ def resume_command(
     for line in report:
         output.notice(line)
     to_train = sorted(set(to_train) | {r.id for r in queued})
-    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run))
+    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run, placement))

@@ -121,12 +121,18 @@ def main(argv: list[str] | None = None) -> int:
 
     flag = StopFlag()
     install_signal_handlers(flag)
-    registry = Registry()
     worker = WorkerIdentity.current()
     allowed = [i for i in args.ids.split(",") if i] or None
+    with Registry() as registry:
+        exit_code = claim_and_train(registry, worker, allowed, args.batch_seeds, flag)
+    return flag.exit_code if flag.exit_code != EXIT_OK else exit_code
+
+
+def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: int, flag: StopFlag) -> int:
+    """Claim batches until none is left (or a stop); a failing batch is recorded and we go on."""
     exit_code = EXIT_OK
     while not flag():
-        runs = registry.claim(worker, run_ids=allowed, limit=args.batch_seeds)
+        runs = registry.claim(worker, run_ids=allowed, limit=batch_seeds)
         if not runs:
             break
         try:
@@ -134,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         except Exception:
             fail_batch(registry, runs, traceback.format_exc(limit=20))
             exit_code = EXIT_FAILED
-    return flag.exit_code if flag.exit_code != EXIT_OK else exit_code
+    return exit_code
 
 
 if __name__ == "__main__":
