@@ -14,6 +14,7 @@ from typing import Sequence
 from environments.base import EnvInfo, Seed, VecEnv
 from environments.graph.examples import EXAMPLES, MAX_STEPS as GRAPH_MAX_STEPS, NUM_ACTIONS as GRAPH_NUM_ACTIONS
 from environments.minigrid.maps import MAPS
+from environments.vizdoom import VIZDOOM_ENVS
 
 MINIGRID_NUM_ACTIONS = 7
 SUGGESTION_CUTOFF = 0.5  # difflib similarity below which a suggestion would only mislead
@@ -82,7 +83,7 @@ def _graph_info(example_id: str) -> EnvInfo:
 
 
 _INFOS: dict[str, EnvInfo] = {
-    info.id: info for info in [*map(_minigrid_info, MAPS), *map(_graph_info, EXAMPLES)]
+    info.id: info for info in [*map(_minigrid_info, MAPS), *map(_graph_info, EXAMPLES), *VIZDOOM_ENVS]
 }
 
 # Every accepted spelling, lower-cased -> igx id. igx ids are case-insensitive by design; gymnasium
@@ -93,7 +94,7 @@ _NAMES: dict[str, str] = {
 
 
 def list_envs() -> list[EnvInfo]:
-    """Every environment: the 8 Minigrid maps in the paper's order, then graph Examples I-IV."""
+    """Every environment: the 8 Minigrid maps in the paper's order, graph Examples I-IV, the 2 ViZDoom rooms."""
     return list(_INFOS.values())
 
 
@@ -114,10 +115,25 @@ def get_env_info(name: str) -> EnvInfo:
 def make_vec(name: str, seeds: Sequence[Seed]) -> VecEnv:
     """N environments stepped together, env i seeded from ``seeds[i]`` (see ``environments.base``)."""
     info = get_env_info(name)
-    if info.family == "minigrid":
-        from environments.minigrid.vector import MinigridVecEnv
+    return _VEC_FACTORIES[info.family](info.id, seeds)
 
-        return MinigridVecEnv(info.id, seeds)
+
+def _minigrid_vec(env_id: str, seeds: Sequence[Seed]) -> VecEnv:
+    from environments.minigrid.vector import MinigridVecEnv
+
+    return MinigridVecEnv(env_id, seeds)
+
+
+def _graph_vec(env_id: str, seeds: Sequence[Seed]) -> VecEnv:
     from environments.graph.vector import GraphVecEnv
 
-    return GraphVecEnv(info.id, seeds)
+    return GraphVecEnv(env_id, seeds)
+
+
+def _vizdoom_vec(env_id: str, seeds: Sequence[Seed]) -> VecEnv:
+    from environments.vizdoom import make_vec as make_vizdoom_vec  # imports vizdoom only now
+
+    return make_vizdoom_vec(env_id, seeds)
+
+
+_VEC_FACTORIES = {"minigrid": _minigrid_vec, "graph": _graph_vec, "vizdoom": _vizdoom_vec}

@@ -9,7 +9,9 @@ def register_all() -> None:
         return
     from environments.minigrid.registration import register as register_minigrid
     from environments.graph.registration import register as register_graph
+    from environments.vizdoom.registration import register as register_vizdoom
 
     register_minigrid()
     register_graph()
+    register_vizdoom()
     _done = True

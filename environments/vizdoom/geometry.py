@@ -105,7 +105,8 @@ class Layout:
         edges = {frozenset(edge) for s in self.sectors for edge in outline_edges(s.outline)}
         for feature in self.features:
             if frozenset((feature.start, feature.end)) not in edges:
-                raise ValueError(f"{self.id}: feature {feature.texture} {feature.start}-{feature.end} is no outline edge")
+                raise ValueError(f"{self.id}: feature {feature.texture} {feature.start}-{feature.end} "
+                                 "is no outline edge")
         for side in (0, 1):
             names = {w.name for w in self.waypoints[side]}
             for w in self.waypoints[side]:

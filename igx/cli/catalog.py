@@ -26,6 +26,7 @@ def env_json(info) -> dict:
         "v_expert": info.v_expert,
         "v_agent_optimal": info.v_agent_optimal,
         "gap": info.gap,
+        "expert_success_rate": info.expert_success_rate,
         "aliases": list(info.aliases),
     }
 
@@ -56,6 +57,8 @@ def envs_command(ctx: typer.Context, as_json: bool = typer.Option(False, "--json
         table.add_row(i.id, i.paper_name, i.gym_id, i.family, i.size, str(i.max_steps),
                       fmt_value(i.v_expert), fmt_value(i.v_agent_optimal), fmt_value(i.gap))
     output.stdout.print(table)
+    output.stdout.print("ViZDoom rooms have no exact values: the expert's measured success rate "
+                        "is their reference (`igx envs --json`: expert_success_rate).", highlight=False)
 
 
 @envs_app.command("show")
@@ -68,19 +71,52 @@ def envs_show(
     from igx.runs import paths
 
     env_id, family = resolve_environment(env)
-    if family != "minigrid":
-        from environments.catalog import describe_text
+    figures = paths.ensure_dir(paths.igx_home() / "figures", what="figures directory") if out is None else None
+    SHOW_BY_FAMILY[family](env_id, out or figures / f"{env_id}.png")
 
-        output.stdout.print(describe_text(env_id), highlight=False)
-        return
+
+def show_minigrid(env_id: str, target: Path) -> None:
     from environments.minigrid import render
 
     output.stdout.print(render.map_text(env_id), highlight=False)
     for colour in ("red", "blue"):
         output.stdout.print(f"expert path, goal {colour}: {render.expert_path_text(env_id, colour)}", highlight=False)
-    target = out or paths.ensure_dir(paths.igx_home() / "figures", what="figures directory") / f"{env_id}.png"
     render.save_map_png(env_id, target)
     output.stdout.print(f"picture: {target}", highlight=False)
+
+
+def show_graph(env_id: str, target: Path) -> None:
+    """The graph as text (the examples are tiny; no picture)."""
+    import environments
+    from environments.graph.examples import get_example
+
+    example, info = get_example(env_id), environments.get_env_info(env_id)
+    names = example.node_names
+    output.stdout.print(f"{info.paper_name}: start at {names[0]}, hidden X uniform in {{0, 1}}", highlight=False)
+    for node, successors in enumerate(example.successors):
+        if successors:
+            targets = ", ".join(f"{i}: {names[s]}" for i, s in enumerate(successors))
+            output.stdout.print(f"  {names[node]} -> [{targets}]", highlight=False)
+    pays = ", ".join(f"{names[t]} pays when X={x}" for x, t in enumerate(example.paying_terminal))
+    reveals = ", ".join(names[n] for n in sorted(example.revealing_nodes))
+    output.stdout.print(f"  terminals: {pays}; X is revealed at {reveals}", highlight=False)
+    output.stdout.print(f"  V_E = {info.v_expert:.4f}, V*_L = {info.v_agent_optimal:.4f} (exact)", highlight=False)
+
+
+def show_vizdoom(env_id: str, target: Path) -> None:
+    from environments.vizdoom import render
+
+    first_person = target.with_name(target.stem + "-first-person.png")
+    render.save_map_png(env_id, target)
+    render.save_first_person_png(env_id, first_person)
+    output.stdout.print("72 steps at frame skip 8; actions forward, turn left, turn right, use; +2 exit, -2 death "
+                        "(one hit kills), 0 timeout, -0.001 per step plus an exploration bonus, -0.05 early stop",
+                        highlight=False)
+    output.stdout.print(f"map: {target}", highlight=False)
+    output.stdout.print(f"first-person frame: {first_person}", highlight=False)
+
+
+SHOW_BY_FAMILY = {"minigrid": show_minigrid, "graph": show_graph, "vizdoom": show_vizdoom}
 
 
 def algos_command(as_json: bool = typer.Option(False, "--json", help="Print the table as JSON.")) -> None:

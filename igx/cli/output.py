@@ -12,8 +12,10 @@ from datetime import datetime, timezone
 from rich.console import Console
 from rich.markup import escape
 
-stdout = Console(soft_wrap=True)
-stderr = Console(stderr=True, soft_wrap=True)
+# Piped output (files, scripts, CI logs) gets wide tables instead of 80 truncated columns.
+PIPED_WIDTH = 200
+stdout = Console(soft_wrap=True, width=None if sys.stdout.isatty() else PIPED_WIDTH)
+stderr = Console(stderr=True, soft_wrap=True, width=None if sys.stderr.isatty() else PIPED_WIDTH)
 
 
 def print_json(value) -> None:

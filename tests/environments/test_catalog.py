@@ -18,10 +18,11 @@ from environments.minigrid.vector import MinigridVecEnv
 MINIGRID_IDS = ["single_branch", "backtrack_1", "backtrack_2", "early_explore_1", "early_explore_2",
                 "early_explore_3", "late_explore", "open"]
 GRAPH_IDS = ["example_1", "example_2", "example_3", "example_4"]
+VIZDOOM_IDS = ["monster_room_1", "monster_room_2"]
 
 
-def test_order_is_the_eight_maps_then_the_four_examples():
-    assert [info.id for info in list_envs()] == MINIGRID_IDS + GRAPH_IDS
+def test_order_is_the_eight_maps_then_the_four_examples_then_vizdoom():
+    assert [info.id for info in list_envs()] == MINIGRID_IDS + GRAPH_IDS + VIZDOOM_IDS
 
 
 @pytest.mark.parametrize("env_id", MINIGRID_IDS + GRAPH_IDS)
@@ -47,6 +48,13 @@ def test_graph_rows():
     assert (info.paper_name, info.gym_id, info.family) == ("Example IV", "igx/GraphExample4-v0", "graph")
     assert (info.max_steps, info.size, info.num_actions, info.aliases) == (20, "3 nodes + 2 terminals", 3, ())
     assert info.v_expert == 0.98 and info.v_agent_optimal == 0.96
+
+
+def test_vizdoom_rows_have_no_exact_values_but_a_measured_expert():
+    info = get_env_info("ImpossiblyGoodVizDoomMonsterHall-v0")
+    assert (info.id, info.family, info.max_steps, info.num_actions) == ("monster_room_2", "vizdoom", 72, 4)
+    assert info.v_expert is None and info.v_agent_optimal is None and info.gap is None
+    assert info.expert_success_rate == 1.0 and info.expert_success_interval[0] > 0.95
 
 
 @pytest.mark.parametrize(
@@ -81,7 +89,7 @@ def test_unknown_name_says_what_exists_and_suggests_the_nearest(name, nearest):
     assert error.nearest == nearest
     message = str(error)
     assert repr(name) in message and f"did you mean {nearest!r}" in message
-    assert all(env_id in message for env_id in MINIGRID_IDS + GRAPH_IDS)
+    assert all(env_id in message for env_id in MINIGRID_IDS + GRAPH_IDS + VIZDOOM_IDS)
 
 
 def test_a_name_like_nothing_gets_no_suggestion():
@@ -104,7 +112,7 @@ def test_listing_computes_and_imports_nothing_heavy():
     probe = (
         "import sys, environments\n"
         "rows = environments.list_envs(); environments.get_env_info('open')\n"
-        "heavy = ('torch', 'igx', 'environments.exact', 'environments.minigrid.env')\n"
+        "heavy = ('torch', 'igx', 'environments.exact', 'environments.minigrid.env', 'vizdoom')\n"
         "assert not [m for m in heavy if m in sys.modules], [m for m in heavy if m in sys.modules]\n"
     )
     package_root = Path(environments.__file__).resolve().parents[1]  # the copy under test, installed or not
