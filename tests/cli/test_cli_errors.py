@@ -1,10 +1,20 @@
 """Bad input: one line naming what was wrong and what is valid, exit 2, nothing stored changed."""
 
+import sqlite3
+
 import pytest
 
 from clitools import igx, igx_json
 
 RUN = ("run", "--frames", "2048")
+
+
+def dump(path) -> list[str]:
+    connection = sqlite3.connect(path)
+    try:
+        return list(connection.iterdump())
+    finally:
+        connection.close()
 
 
 @pytest.mark.parametrize("args, fragment", [
@@ -27,12 +37,12 @@ def test_bad_run_arguments(igx_home, args, fragment):
 def test_bad_input_leaves_existing_runs_untouched(igx_home):
     assert igx("run", "--algo", "ppo", "--env", "example_1", "--frames", "2048", "--eval-every", "2048",
                "--set", "eval_episodes=16").exit_code == 0
-    before = (igx_home / "registry.db").read_bytes()
+    before = dump(igx_home / "registry.db")
     assert igx("run", "--algo", "nope", "--env", "example_1").exit_code == 2
     assert igx("show", "zzzzzzzz").exit_code == 2
     assert igx("ls", "--status", "sleeping").exit_code == 2
     assert len(igx_json("ls", "--json")) == 1
-    assert (igx_home / "registry.db").read_bytes() == before
+    assert dump(igx_home / "registry.db") == before  # the content; WAL checkpoints may move bytes
 
 
 def test_unknown_run_and_status(igx_home):
