@@ -33,12 +33,20 @@ TRAINING_DEFAULTS: dict[str, object] = {
     "eval_episodes": 512,
     "precision": "fp32",
 }
-# Width of the hidden layers per environment family (decisions.md "Models").
-HIDDEN_SIZE = {"minigrid": 256, "graph": 64}
+# Per environment family (decisions.md "Models", "Settled details → ViZDoom" and "Evaluation"):
+# the width of the feed-forward networks; ViZDoom's recurrent defaults (the authors' recorded best:
+# 2^21 frames, LSTM with truncated BPTT over 64 steps, Adam 1e-4) and its evaluation schedule, run
+# on a pool of 16 engines, 8 episodes each (every episode counted, none cut short: no bias).
+FAMILY_DEFAULTS: dict[str, dict[str, object]] = {
+    "minigrid": {"hidden_size": 256, "eval_pool": 0},
+    "graph": {"hidden_size": 64, "eval_pool": 0},
+    "vizdoom": {"frames": 2**21, "lr": 1e-4, "recurrence": 64, "eval_every": 65536, "eval_episodes": 128,
+                "eval_pool": 16},
+}
 CHOICES = {"precision": ("fp32",)}
 POSITIVE_KEYS = {
     "frames", "num_envs", "steps_per_env", "epochs", "minibatch_size", "lr", "adam_eps",
-    "eval_every", "eval_episodes", "hidden_size",
+    "eval_every", "eval_episodes", "hidden_size", "recurrence",
 }
 UNIT_INTERVAL_KEYS = {"gamma", "gae_lambda"}
 CHECKPOINT_EVERY_UPDATES = 10  # decisions.md: checkpoint every 10 updates, at stops and at the end
@@ -52,11 +60,7 @@ class Resolved:
 
 
 def defaults_for(algo: spec.Algorithm, family: str) -> dict[str, object]:
-    return {
-        **TRAINING_DEFAULTS,
-        "hidden_size": HIDDEN_SIZE.get(family, 256),
-        **spec.coefficients_of(algo, family),
-    }
+    return {**TRAINING_DEFAULTS, **FAMILY_DEFAULTS.get(family, {}), **spec.coefficients_of(algo, family)}
 
 
 def frames_per_update(algo: spec.Algorithm, config: dict) -> int:
@@ -104,7 +108,7 @@ def coerce(key: str, raw: object, default: object) -> object:
 
 
 def validate(config: dict) -> None:
-    for key in POSITIVE_KEYS:
+    for key in POSITIVE_KEYS & set(config):
         if config[key] <= 0:
             raise ConfigError(f"{key} must be positive, got {config[key]!r}")
     for key in UNIT_INTERVAL_KEYS:
@@ -116,6 +120,21 @@ def validate(config: dict) -> None:
             f"minibatch_size={config['minibatch_size']} exceeds one rollout "
             f"(num_envs x steps_per_env = {batch})"
         )
+    validate_recurrence(config)
+    pool = config["eval_pool"]
+    if pool < 0 or (pool and config["eval_episodes"] % pool):
+        raise ConfigError(f"eval_episodes={config['eval_episodes']} must be a multiple of eval_pool={pool} "
+                          "(0: one evaluation env per episode)")
+
+
+def validate_recurrence(config: dict) -> None:
+    recurrence = config.get("recurrence")
+    if recurrence is None:
+        return
+    for key in ("steps_per_env", "minibatch_size"):
+        if config[key] % recurrence:
+            raise ConfigError(f"{key}={config[key]} must be a multiple of recurrence={recurrence} "
+                              "(sequences for truncated backpropagation through time)")
 
 
 def round_up(value: int, step: int) -> int:

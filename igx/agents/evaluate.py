@@ -1,8 +1,11 @@
-"""Evaluation: N fresh evaluation envs, exactly one episode each, sampled actions.
+"""Evaluation: fresh evaluation envs, a fixed number of whole episodes each, sampled actions.
 
-decisions.md: no bias toward short episodes and no discarded episodes; the evaluator has its own
-env pool (env j seeded from SeedSequence([seed, 1, j]); their generators continue across
-evaluations) and its own torch generator, so evaluating never perturbs training.
+decisions.md: no bias toward short episodes and no discarded episodes. Minigrid and the graph
+examples run one env per episode (512 envs, one episode each); ViZDoom runs a pool of 16 engines
+for 8 episodes each (128 engines in one process would not fit), which keeps both properties: every
+env contributes the same number of complete episodes. The evaluator has its own env pool (env j
+seeded from SeedSequence([seed, 1, j]); their generators continue across evaluations) and its own
+torch generator, so evaluating never perturbs training.
 """
 
 from __future__ import annotations
@@ -28,29 +31,39 @@ class EvalResult:
 
 
 @torch.no_grad()
-def evaluate(network: ActorCritic, env, generator: torch.Generator, frames: int) -> EvalResult:
+def evaluate(network: ActorCritic, env, generator: torch.Generator, frames: int, episodes: int | None = None) -> EvalResult:
+    """`episodes` episodes on `env`'s N envs, episodes / N each (N = episodes by default)."""
     n = env.num_envs
-    obs = env.reset()
-    active = np.ones(n, dtype=bool)
-    returns = np.zeros(n, dtype=np.float64)
-    lengths = np.zeros(n, dtype=np.int64)
-    success = np.zeros(n, dtype=bool)
-    while active.any():
-        actions = np.zeros(n, dtype=np.int64)
+    episodes = n if episodes is None else episodes
+    remaining = np.full(n, episodes // n, dtype=np.int64)
+    obs, memory = env.reset(), network.initial_memory(n)
+    running_return, running_length = np.zeros(n), np.zeros(n, dtype=np.int64)
+    returns, lengths, successes = [], [], []
+    while remaining.any():
+        active = remaining > 0
         rows = np.flatnonzero(active)
-        logits, _ = network(to_tensors({k: v[rows] for k, v in obs.items()}))
+        actions = np.zeros(n, dtype=np.int64)
+        logits, _, _, memory_after = network.step(to_tensors({k: v[rows] for k, v in obs.items()}),
+                                                  None if memory is None else memory[rows])
         actions[rows] = sample_actions(logits, generator).numpy()
         obs, reward, terminated, truncated, info = env.step(actions)
-        returns[active] += reward[active]
-        lengths[active] += 1
+        running_return[active] += reward[active]
+        running_length[active] += 1
         ended = active & (terminated | truncated)
-        success[ended] = info["success"][ended]
-        active &= ~ended
+        for i in np.flatnonzero(ended):
+            returns.append(running_return[i])
+            lengths.append(running_length[i])
+            successes.append(bool(info["success"][i]))
+        running_return[ended], running_length[ended] = 0.0, 0
+        remaining[ended] -= 1
+        if memory is not None:
+            memory[rows] = memory_after
+            memory[torch.from_numpy(terminated | truncated)] = 0.0
     return EvalResult(
         frames=frames,
-        return_mean=float(returns.mean()),
-        return_std=float(returns.std()),
-        episode_length_mean=float(lengths.mean()),
-        success_rate=float(success.mean()),
-        episodes=n,
+        return_mean=float(np.mean(returns)),
+        return_std=float(np.std(returns)),
+        episode_length_mean=float(np.mean(lengths)),
+        success_rate=float(np.mean(successes)),
+        episodes=len(returns),
     )

@@ -33,7 +33,9 @@ def init_normalized_rows(module: nn.Module) -> None:
 
 
 class ActorCritic(nn.Module):
-    """Shared trunk, a policy head and a value head."""
+    """Shared trunk, a policy head and a value head; feed-forward (no memory)."""
+
+    recurrent = False
 
     def __init__(self, trunk_width: int, num_actions: int, aux_policy: bool = False):
         super().__init__()
@@ -54,6 +56,13 @@ class ActorCritic(nn.Module):
         z = self.features(obs)
         aux = self.aux_policy_head(z) if self.aux_policy_head is not None else None
         return self.policy_head(z), self.value_head(z).squeeze(-1), aux
+
+    def initial_memory(self, batch: int) -> None:
+        return None
+
+    def step(self, obs: dict[str, torch.Tensor], memory=None):
+        """The recurrent interface for a network without memory: (logits, values, aux, None)."""
+        return (*self.outputs(obs), None)
 
 
 class MinigridActorCritic(ActorCritic):
@@ -109,11 +118,18 @@ class GraphActorCritic(ActorCritic):
         return self.trunk(one_hot)
 
 
-def build_network(family: str, num_actions: int, hidden_size: int, env, aux_policy: bool = False) -> ActorCritic:
-    """The network of an environment family, sized from the env (graph: its node count)."""
+def build_network(family: str, num_actions: int, hidden_size: int, env, aux_policy: bool = False,
+                  trunk=None) -> ActorCritic:
+    """The network of an environment family, sized from the env (graph: its node count).
+
+    `trunk` shares a recurrent trunk between networks (ViZDoom ELF); None builds a new one.
+    """
+    from igx.agents.recurrent import RecurrentActorCritic
+
     builders = {
         "minigrid": lambda: MinigridActorCritic(num_actions, hidden_size, aux_policy),
         "graph": lambda: GraphActorCritic(num_actions, int(env.num_nodes), hidden_size, aux_policy),
+        "vizdoom": lambda: RecurrentActorCritic(num_actions, trunk, aux_policy),
     }
     if family not in builders:
         raise KeyError(f"no network for environment family {family!r}")

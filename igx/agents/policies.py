@@ -19,7 +19,8 @@ HORIZON_EPISODES = 16  # decisions.md: H is the mean of the last 16 explorer epi
 
 
 class LearnerPolicy:
-    def act(self, obs: dict[str, torch.Tensor], logits: torch.Tensor, generator: torch.Generator):
+    def act(self, obs: dict[str, torch.Tensor], logits: torch.Tensor, memory, generator: torch.Generator):
+        """(actions, controlled): `memory` is the recurrent memory fed with `obs` (None without)."""
         actions = sample_actions(logits, generator)
         return actions, torch.ones_like(actions, dtype=torch.bool)
 
@@ -37,7 +38,7 @@ class LearnerPolicy:
 
 
 class ExpertPolicy(LearnerPolicy):
-    def act(self, obs, logits, generator):
+    def act(self, obs, logits, memory, generator):
         actions = obs["expert"].long()
         return actions, torch.zeros_like(actions, dtype=torch.bool)
 
@@ -63,9 +64,9 @@ class SwitchPolicy(LearnerPolicy):
         if len(rows):
             self.switch_at[rows] = torch.randint(0, self.horizon, (len(rows),), generator=generator)
 
-    def act(self, obs, logits, generator):
+    def act(self, obs, logits, memory, generator):
         controlled = obs["step"].long() >= self.switch_at
-        peer_logits, _ = self.peer(obs)
+        peer_logits = self.peer.step(obs, memory)[0]  # recurrent: the trunk (and memory) is shared
         mixed = torch.where(controlled.unsqueeze(-1), logits, peer_logits)
         return sample_actions(mixed, generator), controlled
 

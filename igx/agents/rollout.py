@@ -30,6 +30,9 @@ class Rollout:
     controlled: torch.Tensor  # True where the stream's own network chose the action
     last_obs: dict[str, torch.Tensor]  # s_T, the observation after the last step
     truncations: list[tuple[int, torch.Tensor, dict[str, torch.Tensor]]]  # (t, envs, final obs)
+    starts: torch.Tensor | None = None  # True where obs_t begins an episode
+    memory: torch.Tensor | None = None  # recurrent nets: (T, N, M) memory fed with obs_t
+    first_memory: torch.Tensor | None = None  # memory fed with obs_0
     episode_returns: list[float] = field(default_factory=list)
     episode_lengths: list[int] = field(default_factory=list)
     episode_successes: list[bool] = field(default_factory=list)
@@ -42,6 +45,8 @@ class Rollout:
 @torch.no_grad()
 def state_values(network: ActorCritic, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
     """(V(s_t), V(s_{t+1})) of `network` along the rollout, final observations where truncated."""
+    if getattr(network, "recurrent", False):
+        return recurrent_state_values(network, rollout)
     steps, n = rollout.actions.shape
     stacked = {k: torch.cat([v, rollout.last_obs[k].unsqueeze(0)]).reshape(-1, *v.shape[2:])
                for k, v in rollout.obs.items()}
@@ -52,8 +57,28 @@ def state_values(network: ActorCritic, rollout: Rollout) -> tuple[torch.Tensor, 
     return values[:-1], following
 
 
+def recurrent_state_values(network, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
+    """The same along time with the memory: each value reads the memory before its own step."""
+    steps, n = rollout.actions.shape
+    finals = {t: (envs, final) for t, envs, final in rollout.truncations}
+    memory, current, following = rollout.first_memory, [], torch.zeros(steps, n)
+    for t in range(steps):
+        obs = {k: v[t] for k, v in rollout.obs.items()}
+        memory = memory * (~rollout.starts[t]).float().unsqueeze(1)
+        _, values, _, memory = network.step(obs, memory)
+        current.append(values)
+        if t in finals:
+            envs, final = finals[t]
+            following[t, envs] = network.step(final, memory[envs])[1]
+    current = torch.stack(current)
+    last_start = rollout.terminated[-1] | rollout.truncated[-1]
+    _, last_values, _, _ = network.step(rollout.last_obs, memory * (~last_start).float().unsqueeze(1))
+    shifted = torch.cat([current[1:], last_values.unsqueeze(0)])  # V(obs_{t+1}) within the episode
+    return current, torch.where(rollout.truncated, following, shifted)
+
+
 STEP_RECORDS = ("obs", "actions", "log_probs", "values", "next_values", "rewards", "terminated",
-                "truncated", "expert_log_prob", "controlled")
+                "truncated", "expert_log_prob", "controlled", "starts", "memory")
 
 
 class Collector:
@@ -67,44 +92,56 @@ class Collector:
         n = env.num_envs
         self.running_return = np.zeros(n, dtype=np.float64)
         self.running_length = np.zeros(n, dtype=np.int64)
+        self.starts = torch.ones(n, dtype=torch.bool)  # does the current observation begin an episode?
+        self.memory: torch.Tensor | None = None  # recurrent nets: memory fed with the current observation
 
     @torch.no_grad()
     def collect(self, network: ActorCritic, generator: torch.Generator) -> Rollout:
         records: dict[str, list] = {k: [] for k in STEP_RECORDS}
         finished: dict[str, list] = {"returns": [], "lengths": [], "successes": []}
         truncations = []
+        if self.memory is None:
+            self.memory = network.initial_memory(self.env.num_envs)
+        first_memory = self.memory
         obs_t = to_tensors(self.obs)
-        logits, values = network(obs_t)
+        logits, values, _, memory_after = network.step(obs_t, self.memory)
         for t in range(self.steps):
-            actions, controlled = self.policy.act(obs_t, logits, generator)
+            actions, controlled = self.policy.act(obs_t, logits, self.memory, generator)
             next_obs, reward, terminated, truncated, info = self.env.step(actions.numpy())
+            done = terminated | truncated
             next_obs_t = to_tensors(next_obs)
-            next_logits, next_values = network(next_obs_t)
+            next_memory = reset_memory(memory_after, done)
+            next_logits, next_values, _, next_memory_after = network.step(next_obs_t, next_memory)
             bootstrap = next_values.clone()
             if truncated.any():
                 envs = torch.from_numpy(np.flatnonzero(truncated))
                 final = {k: torch.from_numpy(np.ascontiguousarray(v[truncated])) for k, v in info["final_obs"].items()}
-                bootstrap[envs] = network(final)[1]
+                bootstrap[envs] = network.step(final, select(memory_after, envs))[1]
                 truncations.append((t, envs, final))
             step = {"obs": obs_t, "actions": actions, "log_probs": log_prob(logits, actions), "values": values,
                     "next_values": bootstrap, "rewards": torch.from_numpy(reward.astype(np.float32)),
                     "terminated": torch.from_numpy(terminated), "truncated": torch.from_numpy(truncated),
-                    "expert_log_prob": log_prob(logits, obs_t["expert"].long()), "controlled": controlled}
+                    "expert_log_prob": log_prob(logits, obs_t["expert"].long()), "controlled": controlled,
+                    "starts": self.starts, "memory": self.memory}
             for key, value in step.items():
                 records[key].append(value)
-            done = terminated | truncated
             self.track_episodes(reward, done, info, finished)
             self.policy.episodes_ended(done, generator)
-            obs_t, logits, values = next_obs_t, next_logits, next_values
-            self.obs = next_obs
-        stacked = {k: torch.stack(v) for k, v in records.items() if k != "obs"}
-        stacked_obs = {k: torch.stack([o[k] for o in records["obs"]]) for k in obs_t}
+            obs_t, logits, values, memory_after = next_obs_t, next_logits, next_values, next_memory_after
+            self.obs, self.memory, self.starts = next_obs, next_memory, torch.from_numpy(done)
+        return self.assemble(records, obs_t, truncations, finished, first_memory)
+
+    def assemble(self, records, last_obs, truncations, finished, first_memory) -> Rollout:
+        stacked = {k: torch.stack(v) for k, v in records.items() if k not in ("obs", "memory")}
+        stacked_obs = {k: torch.stack([o[k] for o in records["obs"]]) for k in last_obs}
+        memory = torch.stack(records["memory"]) if first_memory is not None else None
         return Rollout(
             obs=stacked_obs, actions=stacked["actions"], log_probs=stacked["log_probs"], values=stacked["values"],
             next_values=stacked["next_values"], env_rewards=stacked["rewards"], terminated=stacked["terminated"],
             truncated=stacked["truncated"], expert=stacked_obs["expert"].long(),
-            expert_log_prob=stacked["expert_log_prob"], controlled=stacked["controlled"], last_obs=obs_t,
-            truncations=truncations, episode_returns=finished["returns"], episode_lengths=finished["lengths"],
+            expert_log_prob=stacked["expert_log_prob"], controlled=stacked["controlled"], last_obs=last_obs,
+            truncations=truncations, starts=stacked["starts"], memory=memory, first_memory=first_memory,
+            episode_returns=finished["returns"], episode_lengths=finished["lengths"],
             episode_successes=finished["successes"],
         )
 
@@ -125,6 +162,8 @@ class Collector:
             "running_return": self.running_return.copy(),
             "running_length": self.running_length.copy(),
             "policy": self.policy.state_dict(),
+            "starts": self.starts.clone(),
+            "memory": self.memory.clone() if self.memory is not None else None,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -133,3 +172,16 @@ class Collector:
         self.running_return = np.asarray(state["running_return"], dtype=np.float64).copy()
         self.running_length = np.asarray(state["running_length"], dtype=np.int64).copy()
         self.policy.load_state_dict(state.get("policy", {}))
+        self.starts = state["starts"].clone()
+        self.memory = state["memory"].clone() if state["memory"] is not None else None
+
+
+def reset_memory(memory: torch.Tensor | None, done: np.ndarray) -> torch.Tensor | None:
+    """Memory for the next observation: zero where that observation begins a new episode."""
+    if memory is None:
+        return None
+    return memory * torch.from_numpy(~done).float().unsqueeze(1)
+
+
+def select(memory: torch.Tensor | None, rows: torch.Tensor) -> torch.Tensor | None:
+    return None if memory is None else memory[rows]

@@ -56,6 +56,7 @@ class Algorithm:
     notes: str = ""
     networks: tuple[NetworkSpec, ...] = (NetworkSpec("policy"),)
     deployed: str = "policy"  # the network evaluated and shipped
+    shared_trunk_families: tuple[str, ...] = ()  # families whose networks share one trunk
 
 
 def T(name: str, coef: str, weight: str | None = None) -> Term:
@@ -111,7 +112,7 @@ ALGORITHMS: tuple[Algorithm, ...] = (
               coefficients={"expert_coef": 1.0, "shaping_coef": 2.0, "follower_ce_coef": 0.1,
                             "winning_threshold": 0.75},
               networks=(NetworkSpec("follower"), NetworkSpec("explorer")),
-              deployed="explorer",
+              deployed="explorer", shared_trunk_families=("vizdoom",),  # the original's ViZDoom ELF
               streams=(
                   Stream("follower", "follower", "switch", (EXPERT_CE, T("value_clipped", "value_coef", "own_control"), ENTROPY),
                          (ENV,), peer="explorer"),
@@ -207,6 +208,7 @@ def describe(algo: Algorithm) -> dict:
         "in_figure2": algo.in_figure2,
         "deployed": algo.deployed,
         "networks": [{"name": n.name, "aux_policy": n.aux_policy} for n in algo.networks],
+        "shared_trunk_families": list(algo.shared_trunk_families),
         "coefficients": {k: coefs[k] for k in sorted(used_coefficients(algo))},
         "notes": algo.notes,
         "streams": [

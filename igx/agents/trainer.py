@@ -15,6 +15,7 @@ import torch
 
 import environments
 from igx.agents import spec
+from igx.agents.batching import make_batches
 from igx.agents.evaluate import EvalResult, evaluate
 from igx.agents.gae import compute_gae
 from igx.agents.nets import ActorCritic, build_network
@@ -65,8 +66,9 @@ class Trainer:
         self.eval_generator = make_generator(seed_words(seed, EVAL_RNG)[0])
         self.networks = self.build_networks(init_seed)
         self.streams = [self.build_stream(s) for s in self.algorithm.streams]
+        pool = int(config["eval_pool"]) or int(config["eval_episodes"])
         self.eval_env = environments.make_vec(
-            config["env"], [np.random.SeedSequence([seed, EVAL_ENVS, j]) for j in range(int(config["eval_episodes"]))])
+            config["env"], [np.random.SeedSequence([seed, EVAL_ENVS, j]) for j in range(pool)])
 
     # -- construction -------------------------------------------------------------------------
     def train_env(self):
@@ -74,13 +76,17 @@ class Trainer:
         return environments.make_vec(self.config["env"], [np.random.SeedSequence([self.seed, TRAIN_ENVS, i]) for i in range(n)])
 
     def build_networks(self, init_seed: int) -> dict[str, ActorCritic]:
-        probe = self.train_env()
-        networks = {}
+        probe = environments.make_vec(self.config["env"], [0])  # one env: the action count, graph sizes
+        family = self.env_info.family
+        shared = family in self.algorithm.shared_trunk_families
+        networks: dict[str, ActorCritic] = {}
         with torch.random.fork_rng(devices=[]):  # initialise from the run's seed, never the global RNG
             torch.manual_seed(init_seed)
             for net in self.algorithm.networks:
-                networks[net.name] = build_network(self.env_info.family, probe.num_actions,
-                                                   int(self.config["hidden_size"]), probe, net.aux_policy)
+                trunk = next(iter(networks.values())).trunk if shared and networks else None
+                networks[net.name] = build_network(family, probe.num_actions, int(self.config.get("hidden_size", 0)),
+                                                   probe, net.aux_policy, trunk)
+        close_env(probe)
         return networks
 
     def build_stream(self, stream: spec.Stream) -> StreamState:
@@ -156,15 +162,13 @@ class Trainer:
         losses = state.stream.losses
         coefficients = {t.name: float(self.config[t.coef]) for t in losses}
         sums = {t.name: 0.0 for t in losses}
-        batch, size, steps = rollout.num_samples, int(self.config["minibatch_size"]), 0
+        batches = make_batches(network, rollout, int(self.config["minibatch_size"]), int(self.config.get("recurrence", 1)))
+        steps = 0
         for _ in range(int(self.config["epochs"])):
-            order = torch.randperm(batch, generator=self.generator)
-            for start in range(0, batch - size + 1, size):
-                rows = order[start:start + size]
-                mb_obs = {k: v[rows] for k, v in obs.items()}
-                logits, values, aux_logits = network.outputs(mb_obs)
+            for rows in batches.index_sets(self.generator):
+                logits, values, aux_logits = batches.outputs(network, obs, rows)
                 mb = MinibatchView(logits=logits, values=values, aux_logits=aux_logits,
-                                   clip_eps=float(self.config["clip_eps"]), peer=peer_outputs(peer, mb_obs),
+                                   clip_eps=float(self.config["clip_eps"]), peer=peer_outputs(peer, batches, obs, rows),
                                    **{k: v[rows] for k, v in records.items()})
                 terms = {t.name: LOSS_TERMS[t.name](mb) for t in losses}
                 weights = {t.name: WEIGHTS[t.weight](mb, self.config) for t in losses if t.weight}
@@ -179,7 +183,13 @@ class Trainer:
         return {f"loss/{name}": total / max(steps, 1) for name, total in sums.items()}
 
     def evaluate(self) -> EvalResult:
-        return evaluate(self.deployed, self.eval_env, self.eval_generator, self.frames)
+        return evaluate(self.deployed, self.eval_env, self.eval_generator, self.frames,
+                        int(self.config["eval_episodes"]))
+
+    def close(self) -> None:
+        """Release what the environments hold outside Python (ViZDoom engines)."""
+        for env in [s.collector.env for s in self.streams] + [self.eval_env]:
+            close_env(env)
 
     # -- checkpoint state ---------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -211,8 +221,14 @@ class Trainer:
         self.eval_generator.set_state(state["eval_generator"])
 
 
-def peer_outputs(peer: ActorCritic | None, obs: dict[str, torch.Tensor]):
-    """A lazily evaluated, cached, gradient-free forward of the peer network on a minibatch."""
+def close_env(env) -> None:
+    if hasattr(env, "close"):
+        env.close()
+
+
+def peer_outputs(peer: ActorCritic | None, batches, obs: dict[str, torch.Tensor], rows: torch.Tensor):
+    """A lazily evaluated, cached, gradient-free (logits, values) of the peer network on a minibatch
+    (recurrent: over the same sequences, from the memory before each step)."""
     if peer is None:
         return None
     cache: list = []
@@ -220,7 +236,7 @@ def peer_outputs(peer: ActorCritic | None, obs: dict[str, torch.Tensor]):
     def outputs():
         if not cache:
             with torch.no_grad():
-                cache.append(peer(obs))
+                cache.append(batches.outputs(peer, obs, rows)[:2])
         return cache[0]
 
     return outputs

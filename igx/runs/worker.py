@@ -94,6 +94,8 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> str:
         outcome = train_cohort(members, flag)
     finally:
         beat.done.set()
+        for member in members:
+            member.trainer.close()  # ViZDoom engines are child processes
     for run, member, log in zip(runs, members, logs):
         member.sink.flush()
         registry.set_status(run.id, outcome, message=f"{outcome} at {member.trainer.frames} frames")
@@ -137,10 +139,18 @@ def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: in
             break
         try:
             train_batch(registry, runs, worker, flag)
-        except Exception:
-            fail_batch(registry, runs, traceback.format_exc(limit=20))
+        except Exception as exc:
+            fail_batch(registry, runs, failure_text(exc))
             exit_code = EXIT_FAILED
     return exit_code
+
+
+def failure_text(exc: Exception) -> str:
+    """The run's recorded error: a user-facing error's own line (a full disk, a checkpoint that
+    cannot be written), else the traceback of what is a bug."""
+    from igx.errors import IgxError
+
+    return str(exc) if isinstance(exc, IgxError) else traceback.format_exc(limit=20)
 
 
 if __name__ == "__main__":

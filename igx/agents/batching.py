@@ -1,0 +1,63 @@
+"""Minibatches of a rollout: random samples for feed-forward networks, whole sequences for
+recurrent ones (truncated backpropagation through time over `recurrence` steps).
+
+Both yield flat row indices into the (T*N) rollout, so the loss terms read their records the same
+way; `outputs` runs the network over those rows (for sequences: step by step from the memory
+stored at collection, reset at episode starts).
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+class FlatBatches:
+    def __init__(self, count: int, size: int):
+        self.count, self.size = count, size
+
+    def index_sets(self, generator: torch.Generator):
+        order = torch.randperm(self.count, generator=generator)
+        for start in range(0, self.count - self.size + 1, self.size):
+            yield order[start:start + self.size]
+
+    def outputs(self, network, obs: dict[str, torch.Tensor], rows: torch.Tensor):
+        return network.outputs({k: v[rows] for k, v in obs.items()})
+
+
+class SequenceBatches:
+    """Chunks of `recurrence` consecutive steps of one env; `size // recurrence` chunks a batch."""
+
+    def __init__(self, steps: int, envs: int, size: int, recurrence: int, memory: torch.Tensor,
+                 starts: torch.Tensor):
+        self.steps, self.envs, self.recurrence = steps, envs, recurrence
+        self.chunks_per_batch = max(1, size // recurrence)
+        self.memory = memory.reshape(steps * envs, -1)  # memory fed with obs_t (reset at starts)
+        self.keep = (~starts.reshape(-1)).float().unsqueeze(1)
+        self.chunk_starts = torch.tensor([t * envs + n for t in range(0, steps, recurrence) for n in range(envs)])
+
+    def index_sets(self, generator: torch.Generator):
+        order = self.chunk_starts[torch.randperm(len(self.chunk_starts), generator=generator)]
+        offsets = torch.arange(self.recurrence).unsqueeze(1) * self.envs  # (R, 1): time-major rows
+        for first in range(0, len(order) - self.chunks_per_batch + 1, self.chunks_per_batch):
+            yield (order[first:first + self.chunks_per_batch].unsqueeze(0) + offsets).reshape(-1)
+
+    def outputs(self, network, obs: dict[str, torch.Tensor], rows: torch.Tensor):
+        steps = rows.reshape(self.recurrence, -1)
+        memory = self.memory[steps[0]]
+        logits, values, aux = [], [], []
+        for j, index in enumerate(steps):
+            if j:
+                memory = memory * self.keep[index]
+            step_logits, step_values, step_aux, memory = network.step({k: v[index] for k, v in obs.items()}, memory)
+            logits.append(step_logits)
+            values.append(step_values)
+            aux.append(step_aux)
+        aux_cat = torch.cat(aux) if aux[0] is not None else None
+        return torch.cat(logits), torch.cat(values), aux_cat
+
+
+def make_batches(network, rollout, size: int, recurrence: int):
+    if not getattr(network, "recurrent", False):
+        return FlatBatches(rollout.num_samples, size)
+    steps, envs = rollout.actions.shape
+    return SequenceBatches(steps, envs, size, recurrence, rollout.memory, rollout.starts)

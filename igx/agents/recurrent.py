@@ -1,0 +1,65 @@
+"""The ViZDoom network (original-implementation.md §2.2): a conv encoder, an LSTM memory, MLP heads.
+
+Input (B, 1, 84, 84) grayscale; conv 32/8/4, 64/4/2, 64/3/1 -> fc 512 -> LSTMCell(512) -> heads
+Linear-ReLU-Linear-ReLU-Linear (512 wide). The memory is [h, c] (B, 1024), zeroed at episode
+starts. ELF's follower and explorer share the trunk (encoder and LSTM) with their own heads, as in
+the original, so one memory per environment serves both. PyTorch's default initialisation, as the
+original's ViZDoom models.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+FEATURES = 512
+
+
+def mlp_head(out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(FEATURES, FEATURES), nn.ReLU(), nn.Linear(FEATURES, FEATURES), nn.ReLU(),
+                         nn.Linear(FEATURES, out))
+
+
+class VizdoomTrunk(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.encoder = nn.Sequential(
+            nn.Conv2d(1, 32, 8, stride=4), nn.ReLU(),
+            nn.Conv2d(32, 64, 4, stride=2), nn.ReLU(),
+            nn.Conv2d(64, 64, 3, stride=1), nn.ReLU(),
+            nn.Flatten(), nn.Linear(64 * 7 * 7, FEATURES), nn.ReLU(),
+        )
+        self.memory_cell = nn.LSTMCell(FEATURES, FEATURES)
+
+    def forward(self, image: torch.Tensor, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        encoded = self.encoder(image.float() / 255.0)
+        h, c = self.memory_cell(encoded, (memory[:, :FEATURES], memory[:, FEATURES:]))
+        return h, torch.cat([h, c], dim=1)
+
+
+class RecurrentActorCritic(nn.Module):
+    """Heads over a (possibly shared) recurrent trunk; `step` carries the memory."""
+
+    recurrent = True
+    memory_size = 2 * FEATURES
+
+    def __init__(self, num_actions: int, trunk: VizdoomTrunk | None = None, aux_policy: bool = False):
+        super().__init__()
+        self.trunk = trunk if trunk is not None else VizdoomTrunk()
+        self.policy_head = mlp_head(num_actions)
+        self.value_head = mlp_head(1)
+        self.aux_policy_head = mlp_head(num_actions) if aux_policy else None
+
+    def initial_memory(self, batch: int) -> torch.Tensor:
+        return torch.zeros(batch, self.memory_size)
+
+    def step(self, obs: dict[str, torch.Tensor], memory: torch.Tensor):
+        """(logits, values, aux logits or None, memory after this observation)."""
+        features, memory = self.trunk(obs["image"], memory)
+        aux = self.aux_policy_head(features) if self.aux_policy_head is not None else None
+        return self.policy_head(features), self.value_head(features).squeeze(-1), aux, memory
+
+    def forward(self, obs: dict[str, torch.Tensor], memory: torch.Tensor | None = None):
+        memory = self.initial_memory(obs["image"].shape[0]) if memory is None else memory
+        logits, values, _, _ = self.step(obs, memory)
+        return logits, values

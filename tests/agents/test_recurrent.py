@@ -1,0 +1,91 @@
+"""The recurrent path (ViZDoom): truncated BPTT replays the collection's memory exactly, every
+algorithm trains on Monster Room 1, ELF shares the trunk, and resume stays exact."""
+
+import io
+import math
+
+import pytest
+import torch
+
+from igx.agents import spec
+from igx.agents.batching import make_batches
+from igx.agents.config import resolve
+from igx.agents.recurrent import RecurrentActorCritic
+from igx.agents.trainer import Trainer
+
+TINY = {"frames": 128, "eval_every": 64, "eval_episodes": 2, "eval_pool": 2, "num_envs": 2, "steps_per_env": 32,
+        "recurrence": 8, "minibatch_size": 16, "epochs": 1}
+
+
+def tiny(algo: str, **extra) -> dict:
+    return {**resolve(algo, "monster_room_1", "vizdoom", {**TINY, **extra}).config, "seed": 0}
+
+
+def test_sequences_recompute_the_collected_outputs_exactly():
+    trainer = Trainer(tiny("ppo"), 0)
+    try:
+        state = trainer.streams[0]
+        network = trainer.networks["policy"]
+        rollout = state.collector.collect(network, trainer.generator)
+        assert rollout.starts[0].all() and rollout.memory.shape == (32, 2, RecurrentActorCritic.memory_size)
+        batches = make_batches(network, rollout, 16, 8)
+        obs = {k: v.reshape(-1, *v.shape[2:]) for k, v in rollout.obs.items()}
+        seen = torch.zeros(64, dtype=torch.bool)
+        with torch.no_grad():
+            for rows in batches.index_sets(torch.Generator().manual_seed(0)):
+                logits, values, _ = batches.outputs(network, obs, rows)
+                assert torch.allclose(values, rollout.values.reshape(-1)[rows], atol=1e-5)
+                taken = rollout.actions.reshape(-1)[rows]
+                logp = torch.log_softmax(logits, -1).gather(-1, taken.unsqueeze(-1)).squeeze(-1)
+                assert torch.allclose(logp, rollout.log_probs.reshape(-1)[rows], atol=1e-5)
+                seen[rows] = True
+        assert seen.all()  # every sample lies in exactly one sequence
+    finally:
+        trainer.close()
+
+
+@pytest.mark.parametrize("algo", spec.algorithm_ids())
+def test_every_algorithm_trains_on_monster_room_1(algo):
+    trainer = Trainer(tiny(algo), 0)
+    try:
+        while trainer.frames < trainer.config["frames"]:
+            metrics = trainer.update()
+            assert metrics and all(math.isfinite(v) for v in metrics.values())
+        result = trainer.evaluate()
+        assert result.episodes == 2 and -2.5 <= result.return_mean <= 2.5
+    finally:
+        trainer.close()
+
+
+def test_elf_shares_the_trunk_on_vizdoom_only():
+    trainer = Trainer(tiny("elf"), 0)
+    try:
+        assert trainer.networks["follower"].trunk is trainer.networks["explorer"].trunk
+        assert trainer.networks["follower"].policy_head is not trainer.networks["explorer"].policy_head
+    finally:
+        trainer.close()
+    minigrid = Trainer({**resolve("elf", "late_explore", "minigrid", {}).config, "seed": 0}, 0)
+    assert not any(p is q for p in minigrid.networks["follower"].parameters()
+                   for q in minigrid.networks["explorer"].parameters())
+
+
+@pytest.mark.parametrize("algo", ["ppo", "elf"])
+def test_resume_is_exact_on_vizdoom(algo):
+    config = tiny(algo, frames=256)
+    straight, first, second = Trainer(config, 0), Trainer(config, 0), Trainer(config, 0)
+    try:
+        while straight.frames < 256:
+            straight.update()
+        first.update()
+        buffer = io.BytesIO()
+        torch.save(first.state_dict(), buffer)
+        second.load_state_dict(torch.load(io.BytesIO(buffer.getvalue()), weights_only=True))
+        while second.frames < 256:
+            second.update()
+        for name, net in straight.networks.items():
+            for key, tensor in net.state_dict().items():
+                assert torch.equal(tensor, second.networks[name].state_dict()[key]), f"{name}.{key}"
+        assert straight.evaluate() == second.evaluate()
+    finally:
+        for trainer in (straight, first, second):
+            trainer.close()
