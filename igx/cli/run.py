@@ -127,7 +127,19 @@ def execute(registry, run_ids: list[str], jobs: int, batch_seeds: int, threads: 
     mark_orphans(registry, run_ids)
     if stopped_by is not None:
         return EXIT_CODES.get(stopped_by, 130)
-    return exit_code_for(registry, run_ids)
+    others = set(left_to_other_commands(registry, run_ids))
+    return exit_code_for(registry, [rid for rid in run_ids if rid not in others])
+
+
+def left_to_other_commands(registry, run_ids: list[str]) -> list[str]:
+    """Runs still `running` once every worker of this command has exited (and orphans are marked)
+    were claimed first by another command's workers (the same `igx run` started twice): that
+    command trains and reports them, so they are no failure of this one."""
+    others = [run for run in (registry.get(rid) for rid in run_ids) if run.status == "running"]
+    for run in others:
+        output.notice(f"{run.name} ({run.id}) is being trained by another igx command"
+                      f" ({run.host} pid {run.pid}): left to it")
+    return [run.id for run in others]
 
 
 def mark_orphans(registry, run_ids: list[str]) -> None:
@@ -172,8 +184,11 @@ def check_counts(seeds: int, jobs: int | None, batch_seeds: int, threads: int) -
 
 
 def run_command(
-    algo: str = typer.Option(..., "--algo", "-a", help="Algorithm id or alias (see `igx algos`)."),
-    env: str = typer.Option(..., "--env", "-e", help="Environment id or gymnasium id (see `igx envs`)."),
+    algo: Optional[str] = typer.Option(None, "--algo", "-a", help="Algorithm id or alias (see `igx algos`)."),
+    env: Optional[str] = typer.Option(None, "--env", "-e", help="Environment id or gymnasium id (see `igx envs`)."),
+    figure: Optional[int] = typer.Option(None, "--figure", help="Queue the paper's Figure-2 grid (every panel x the 9 algorithms); --algo/--env narrow it."),
+    minigrid: bool = typer.Option(False, "--minigrid", help="With --figure 2: only the eight Minigrid panels."),
+    vizdoom: bool = typer.Option(False, "--vizdoom", help="With --figure 2: only the two ViZDoom panels."),
     seeds: int = typer.Option(1, "--seeds", "-n", help="Number of seeds: runs seeds 0..N-1; more seeds later add the missing ones."),
     frames: Optional[int] = typer.Option(None, "--frames", help="Training frames per run (default 2^20), rounded up to whole updates."),
     eval_every: Optional[int] = typer.Option(None, "--eval-every", help="Evaluate every N frames (default 8192)."),
@@ -188,27 +203,44 @@ def run_command(
     gpus_per_run: Optional[float] = GPUS_PER_RUN_OPTION,
     storage: Optional[Path] = STORAGE_OPTION,
 ) -> None:
-    """Train ALGO on ENV for N seeds; re-running the same command resumes or skips what exists."""
-    from igx.agents.config import resolve
-    from igx.cli.choices import resolve_algorithm, resolve_environment
-    from igx.runs.records import NewRun
+    """Train ALGO on ENV for N seeds (or the Figure-2 grid); re-running the same command resumes or skips what exists."""
+    from igx.cli.sweep import targets_for
 
     check_counts(seeds, jobs, batch_seeds, threads_per_run)
     placement = Placement(executor, ray_address, cpus_per_run, gpus_per_run, storage)
-    algo_id = resolve_algorithm(algo)
-    env_id, family = resolve_environment(env)
-    resolved = resolve(algo_id, env_id, family, build_overrides(frames, eval_every, eval_episodes, sets))
-    for line in resolved.notices:
-        output.notice(line)
+    targets = targets_for(algo, env, figure, minigrid, vizdoom)
+    overrides = build_overrides(frames, eval_every, eval_episodes, sets)
+    resolved = [(target, resolve_target(target, overrides)) for target in targets]  # all checked before any write
     registry = open_registry()
-    new = [NewRun(group=resolved.group, algo=algo_id, env=env_id, seed=s, frames_total=int(resolved.config["frames"]),
-                  config={**resolved.config, "seed": s}) for s in range(seeds)]
+    to_train: list[str] = []
+    for target, config in resolved:
+        to_train += enqueue(registry, target, config, seeds)
+    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run, placement))
+
+
+def resolve_target(target, overrides: dict):
+    from igx.agents.config import resolve
+
+    resolved = resolve(target.algo, target.env, target.family, overrides)
+    for line in resolved.notices:
+        output.notice(f"{target.env} x {target.algo}: {line}")
+    return resolved
+
+
+def enqueue(registry, target, resolved, seeds: int) -> list[str]:
+    """Add the group's seeds 0..seeds-1 (existing ones are kept) and say what happens to each."""
+    from igx.runs.records import NewRun
+
+    new = [NewRun(group=resolved.group, algo=target.algo, env=target.env, seed=s,
+                  frames_total=int(resolved.config["frames"]), config={**resolved.config, "seed": s})
+           for s in range(seeds)]
     runs = registry.add_runs(new)
-    output.notice(f"group {resolved.group}: {env_id} x {algo_id}, seeds 0..{seeds - 1}, {resolved.config['frames']} frames each")
+    output.notice(f"group {resolved.group}: {target.env} x {target.algo}, seeds 0..{seeds - 1}, "
+                  f"{resolved.config['frames']} frames each")
     to_train, report = plan_seeds(registry, runs)
     for line in report:
         output.notice(line)
-    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run, placement))
+    return to_train
 
 
 def resume_command(

@@ -61,3 +61,19 @@ def test_resume_continues_an_interrupted_run(igx_home):
     assert result.exit_code == 0, result.output
     assert igx_json("ls", "--json")[0]["status"] == "finished"
     assert "nothing to resume" in igx("resume").output
+
+
+def test_figure2_grid_queues_every_panel_and_narrows(igx_home):
+    result = igx("run", "--figure", "2", "--minigrid", "--algo", "bc", "--frames", "2048", "--eval-every", "2048",
+                 "--set", "eval_episodes=8", "--jobs", "2")
+    assert result.exit_code == 0, result.output
+    runs = igx_json("ls", "--json")
+    assert sorted(r["env"] for r in runs) == sorted(["single_branch", "backtrack_1", "backtrack_2", "early_explore_1",
+                                                      "early_explore_2", "early_explore_3", "late_explore", "open"])
+    assert {r["algo"] for r in runs} == {"teacher_distill"} and all(r["status"] == "finished" for r in runs)
+    for args, fragment in ((("--figure", "2", "--algo", "cosil"), "not in Figure 2"),
+                           (("--figure", "3"), "valid: 2"),
+                           (("--minigrid", "--algo", "ppo"), "pass --figure 2"),
+                           ((), "give --algo and --env")):
+        bad = igx("run", *args)
+        assert bad.exit_code == 2 and fragment in bad.output
