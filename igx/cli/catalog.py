@@ -137,8 +137,14 @@ def algos_command(as_json: bool = typer.Option(False, "--json", help="Print the 
                 row["id"] + (f"\n({', '.join(row['aliases'])})" if first and row["aliases"] else "") if first else "",
                 row["paper_name"] if first else "",
                 stream["name"], stream["data_policy"],
-                "\n".join(f"{t['coef']}={t['value']:g} x {t['term']}" for t in stream["losses"]),
+                "\n".join(f"{t['coef']}={t['value']:g} x {t['term']}" + (f" ({t['weight']} weight)" if t["weight"] else "")
+                          for t in stream["losses"]),
                 "\n".join(f"{t['coef']}={t['value']:g} x {t['term']}" for t in stream["rewards"]) or "-",
                 f"{stream['window'][0]:g}-{stream['window'][1]:g}",
             )
     output.stdout.print(table)
+    for row in rows:  # the notes say what each row does and where it departs from the original
+        terms = {t["coef"] for s in row["streams"] for t in (*s["losses"], *s["rewards"])}
+        others = {k: v for k, v in row["coefficients"].items() if k not in terms}
+        extra = " (also " + ", ".join(f"{k}={v:g}" for k, v in others.items()) + ")" if others else ""
+        output.stdout.print(f"[bold]{row['id']}[/bold]: {row['notes']}{extra}", highlight=False)
