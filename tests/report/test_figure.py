@@ -57,14 +57,15 @@ def test_panels_curves_colours_and_reference_lines(registry):
     assert len(late.collections) == 2  # one band per curve
 
 
-def test_panels_without_runs_say_so_and_vizdoom_has_no_reference_yet(registry):
+def test_panels_without_runs_say_so_and_vizdoom_draws_the_measured_expert(registry):
     figure = build_figure2(build_cells(load_frame(registry).frame), bootstrap=BOOTSTRAP)
     texts = {ax.get_title(): [t.get_text() for t in ax.texts] for ax in figure.axes}
     assert texts["Single Branch"] == ["no runs"]
     assert texts["Late Explore"] == []
-    assert texts["Monster Room 1"] == ["no runs\n(environment not built yet)"]
+    assert texts["Monster Room 1"] == ["no runs"]
     rooms = [ax for ax in figure.axes if ax.get_title().startswith("Monster Room")]
-    assert all(references(ax) == {} for ax in rooms) and all(ax.get_ylabel() == "success rate" for ax in rooms)
+    assert all(references(ax) == {"expert success rate (measured)": 1.0} for ax in rooms)
+    assert all(ax.get_ylabel() == "success rate" for ax in rooms)
     assert len(references(figure.axes[0])) == 2  # a panel without runs still shows V_E and V*_L
 
 
@@ -75,7 +76,8 @@ def test_several_groups_are_separate_curves_labelled_by_group(registry):
     legend = figure.legends[0]
     labels = [text.get_text() for text in legend.get_texts()]
     assert labels[:2] == ["PPO", "ELF"] and "ELF [group open-elf-a]" in labels
-    assert labels[-2:] == ["expert V_E (exact)", "agent-optimal upper bound V*_L (full memory)"]
+    assert labels[-3:] == ["expert V_E (exact)", "agent-optimal upper bound V*_L (full memory)",
+                           "expert success rate (measured)"]
 
 
 def test_std_band_is_the_population_std_and_ci_band_contains_the_mean(registry):
@@ -95,9 +97,9 @@ def test_figure2_saves_png_and_pdf_and_lists_the_gaps(registry, igx_home):
     assert "igx run --algo ppo --env single_branch --seeds 10" in result.commands
     assert "igx run --algo elf --env late_explore --seeds 10" not in result.commands
     assert "igx run --algo teacher_distill --env late_explore --seeds 10" in result.commands
-    assert len(result.commands) == 8 * 9 - 3  # late_explore x {ppo, elf} and open x elf are there
-    assert not any("monster_room" in line for line in result.commands)
-    assert any("Monster Room 1, Monster Room 2: environment not built yet" in n for n in result.notes)
+    assert len(result.commands) == 10 * 9 - 3  # late_explore x {ppo, elf} and open x elf are there
+    assert "igx run --algo elf --env monster_room_1 --seeds 3" in result.commands  # ViZDoom: the paper's 3 seeds
+    assert not any("not built yet" in n for n in result.notes)
 
 
 def test_env_filter_draws_those_panels_and_out_takes_a_stem(registry, tmp_path):
