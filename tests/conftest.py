@@ -14,6 +14,7 @@ def pytest_configure(config):
     except ImportError:
         return
     torch.set_num_threads(1)
+    torch.set_flush_denormal(True)  # as the workers do (igx/runs/worker.py)
 
 
 @pytest.fixture

@@ -6,6 +6,7 @@ import functools
 
 import typer
 
+from igx.cli.bench import bench_command
 from igx.cli.catalog import algos_command, envs_app
 from igx.cli.compare import compare_command
 from igx.cli.listing import info_command, ls_command, show_command
@@ -43,7 +44,7 @@ app = typer.Typer(
 for name, command in (("run", run_command), ("resume", resume_command), ("ls", ls_command),
                       ("show", show_command), ("stop", stop_command), ("rm", rm_command),
                       ("info", info_command), ("algos", algos_command), ("compare", compare_command),
-                      ("replay", replay_command)):
+                      ("replay", replay_command), ("bench", bench_command)):
     app.command(name)(guarded(command))
 for registered in envs_app.registered_commands:
     registered.callback = guarded(registered.callback)

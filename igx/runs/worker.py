@@ -118,6 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(args.threads)
+    # Adam's moments decay into denormals on units whose gradient stays zero, and x86 is slow on
+    # them (about 18% of an update); flushing them to zero left every parameter bit-identical in
+    # igx bench's A/B runs. Tests run the same way (tests/conftest.py).
+    torch.set_flush_denormal(True)
     from igx.runs.records import WorkerIdentity
     from igx.runs.registry import Registry
 

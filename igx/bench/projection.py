@@ -1,0 +1,87 @@
+"""Hours for the full Minigrid Figure-2 grid on this machine, from the measured speeds.
+
+The grid: every Minigrid map x the nine Figure-2 algorithms x 10 seeds x the configured frame
+budget (2^20), run by `igx run` with `--jobs` = the usable cores, one torch thread per worker.
+Assumptions, stated in the output too: every map trains at late_explore's measured speed (the
+network dominates an update; the env is a small share); jobs scale linearly across cores (each
+worker has a core of its own); an evaluation costs what it was measured to cost on late_explore,
+scaled by the map's time limit for the time-limit bound (a 7x7 map's episodes end at 98 steps,
+late_explore's at 162).
+"""
+
+from __future__ import annotations
+
+SECONDS_PER_HOUR = 3600.0
+SEEDS = 10
+
+
+def algorithm_speeds(measured: dict[str, float], figure2: list[str]) -> dict[str, dict]:
+    """frames/s of every Figure-2 algorithm, and where each figure comes from.
+
+    Measured ones are used as they are; Teacher Distill then PPO runs Teacher Distill's stream
+    for `distill_fraction` of its frames and PPO's after, so its time per frame is theirs mixed
+    in that proportion; an algorithm not measured takes PPO's speed (ELF's, for ELF).
+    """
+    from igx.agents.config import resolve
+
+    speeds = {}
+    for algo in figure2:
+        if algo in measured:
+            speeds[algo] = {"fps": measured[algo], "source": "measured"}
+        elif algo == "teacher_distill_ppo" and "teacher_distill" in measured:
+            share = float(resolve(algo, "late_explore", "minigrid", {}).config["distill_fraction"])
+            seconds_per_frame = share / measured["teacher_distill"] + (1 - share) / measured["ppo"]
+            speeds[algo] = {"fps": 1.0 / seconds_per_frame,
+                            "source": f"derived: {share:g} Teacher Distill + {1 - share:g} PPO, both measured"}
+        else:
+            speeds[algo] = {"fps": measured["ppo"], "source": "PPO's measured speed stands in"}
+    return speeds
+
+
+def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_factor: float) -> dict:
+    """Projected wall hours of the grid, without evaluations and with the paper's schedule."""
+    from environments.minigrid.maps import MAPS
+    from igx.agents.config import TRAINING_DEFAULTS
+
+    frames, eval_every = int(TRAINING_DEFAULTS["frames"]), int(TRAINING_DEFAULTS["eval_every"])
+    evaluations_per_run = frames // eval_every
+    runs_per_map = SEEDS * len(speeds)
+    train_seconds_per_map = sum(SEEDS * frames / s["fps"] for s in speeds.values())
+    reference_steps = evaluation["max_steps"]
+    untrained_eval = evaluation["untrained_policy_s"]
+    eval_bound_per_map = [evaluation["time_limit_bound_s"] * spec.max_steps / reference_steps for spec in MAPS.values()]
+    train = len(MAPS) * train_seconds_per_map
+    eval_untrained = len(MAPS) * runs_per_map * evaluations_per_run * untrained_eval
+    eval_bound = sum(runs_per_map * evaluations_per_run * seconds for seconds in eval_bound_per_map)
+
+    def hours(seconds: float) -> float:
+        return seconds / jobs / SECONDS_PER_HOUR
+
+    return {
+        "without_eval": hours(train),
+        "with_eval_untrained_policy": hours(train + eval_untrained),
+        "with_eval_time_limit_bound": hours(train + eval_bound),
+        f"batch_seeds_{SEEDS}_without_eval": hours(train / grouped_factor),
+        f"batch_seeds_{SEEDS}_with_eval_time_limit_bound": hours(train / grouped_factor + eval_bound),
+    }
+
+
+def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
+    from environments.minigrid.maps import MAPS
+    from igx.agents.config import TRAINING_DEFAULTS
+
+    return {
+        "maps": len(MAPS), "algorithms": len(speeds), "seeds": SEEDS,
+        "runs": len(MAPS) * len(speeds) * SEEDS, "frames_per_run": int(TRAINING_DEFAULTS["frames"]),
+        "eval_every": int(TRAINING_DEFAULTS["eval_every"]), "eval_episodes": int(TRAINING_DEFAULTS["eval_episodes"]),
+        "jobs": jobs,
+        "assumptions": [
+            "every map trains at late_explore's measured frames/s",
+            f"--jobs {jobs} workers scale linearly, one core and one torch thread each (an otherwise idle machine)",
+            "evaluation: 'untrained_policy' is the measured cost with the initial network (short episodes), "
+            "'time_limit_bound' every episode running to the map's time limit (the costliest possible); "
+            "a trained policy lies between",
+            f"batch_seeds_{SEEDS}: training time scaled by the measured lockstep speed of {SEEDS} PPO seeds "
+            "in one process relative to one run",
+        ],
+    }

@@ -1,0 +1,127 @@
+"""`igx bench` as text: one section per comparison, every figure a median, ratios in place."""
+
+from __future__ import annotations
+
+SHARE_COLUMNS = ("optimise", "advantages", "env_step", "acting", "collect_other", "other")
+SHARE_ROWS = (("ppo_igx", "PPO, igx"), ("ppo_sb3", "PPO, SB3"), ("elf_igx", "ELF, igx"))
+
+
+def header(summary: dict) -> list[str]:
+    options, threads = summary["options"], summary["threads"]
+    mode = "quick" if options["quick"] else "full"
+    return [
+        f"igx bench ({mode}): medians of {options['repeats']} window{'s' if options['repeats'] > 1 else ''} "
+        f"of {options['seconds']:g} s per figure; "
+        f"each measurement in its own process pinned to core {threads['pinned_core']}, "
+        f"{threads['torch_threads_per_measurement'][0]} torch thread, one measurement at a time",
+        f"training timed after a burn-in of {options['burn_in']} updates" + (
+            "" if options["burn_in"] >= 32 else " (early training: faster than the steady state a long run "
+                                                "sees; see --burn-in)"),
+    ]
+
+
+def env_section(env_steps: dict) -> list[str]:
+    lines = ["", "Env steps/s, late_explore, one thread (random actions)",
+             f"{'N':>7} {'igx MinigridVecEnv':>19} {'gymnasium SyncVectorEnv':>24} {'speedup':>8}"]
+    for n, row in env_steps.items():
+        lines.append(f"{n:>7} {row['igx_vec_steps_per_s']:>19,.0f} {row['sync_vector_env_steps_per_s']:>24,.0f} "
+                     f"{row['speedup']:>7.1f}x")
+    return lines
+
+
+def training_section(summary: dict) -> list[str]:
+    ppo, elf = summary["ppo"], summary["elf"]
+    grouped = summary[next(k for k in summary if k.startswith("ppo_grouped_"))]
+    grouped_title = f"PPO, igx, {grouped['seeds']} seeds in lockstep (aggregate)"
+    rows = [
+        ("PPO, igx, one run", ppo["igx_fps"], f"{ppo['ratio_vs_sb3']:.2f}x SB3", ppo["igx_fps_cpu_time"],
+         f"{ppo['ratio_vs_sb3_cpu_time']:.2f}x"),
+        (grouped_title, grouped["igx_fps"], f"{grouped['ratio_vs_sb3']:.2f}x SB3, "
+         f"{grouped['ratio_vs_igx_one_run']:.2f}x one run", grouped["igx_fps_cpu_time"],
+         f"{grouped['ratio_vs_sb3_cpu_time']:.2f}x, {grouped['ratio_vs_igx_one_run_cpu_time']:.2f}x"),
+        ("PPO, Stable-Baselines3 (DummyVecEnv, 16 envs)", ppo["sb3_fps"], "1.00x", ppo["sb3_fps_cpu_time"], "1.00x"),
+        ("ELF, igx, one run", elf["igx_fps"], f"{elf['ratio_vs_sb3_ppo']:.2f}x SB3 PPO", elf["igx_fps_cpu_time"],
+         f"{elf['ratio_vs_sb3_ppo_cpu_time']:.2f}x"),
+    ]
+    lines = ["", "Training frames/s on late_explore, the paper's network and PPO hyperparameters, fp32",
+             f"  {'':<46} {'frames/s':>9}  {'ratio':<26} {'per CPU-s':>9}  ratio"]
+    lines += [f"  {title:<46} {wall:>9,.0f}  {ratio:<26} {cpu:>9,.0f}  {cpu_ratio}"
+              for title, wall, ratio, cpu, cpu_ratio in rows]
+    lines += [f"  {grouped['igx_fps_per_seed']:,.0f} frames/s per seed in the group; {elf['reference']}",
+              "  (per CPU-s: frames per second of the measuring process's CPU time, less disturbed by other "
+              "processes on a shared machine)"]
+    return lines
+
+
+def shares_section(shares: dict) -> list[str]:
+    lines = ["", "Share of wall time per update, median window of instrumented runs (acting: network forward, "
+             "sampling, log-probs while collecting; other: what no wrapped call covers)",
+             f"  {'':<10}" + "".join(f"{c:>14}" for c in SHARE_COLUMNS) + f"{'ms/update':>11}"]
+    for key, title in SHARE_ROWS:
+        row = shares[key]
+        lines.append(f"  {title:<10}" + "".join(f"{100 * row['shares'][c]:>13.1f}%" for c in SHARE_COLUMNS)
+                     + f"{row['wall_ms_per_update']:>11.1f}")
+    return lines
+
+
+def breakdown_section(profile: dict, title: str, per_step_path: str) -> list[str]:
+    """Every instrumented section: ms per update, calls per update, µs per call."""
+    steps = profile["calls_per_update"].get(per_step_path, 0)
+    lines = ["", f"{title} (instrumented; {steps:.0f} env steps per update)",
+             f"  {'section':<38} {'ms/update':>10} {'calls':>7} {'µs/call':>9}"]
+    for path, ms in profile["ms_per_update"].items():
+        calls = profile["calls_per_update"][path]
+        lines.append(f"  {path:<38} {ms:>10.2f} {calls:>7.0f} {1000 * ms / calls:>9.1f}")
+    return lines
+
+
+def memory_section(peaks: dict, walls: dict) -> list[str]:
+    lines = ["", "Peak RSS per measuring process (VmHWM, MiB) and its wall time",
+             f"  {'measurement':<28} {'MiB':>8} {'s':>7}"]
+    lines += [f"  {label:<28} {mb:>8.0f} {walls[label]:>7.1f}" for label, mb in peaks.items()]
+    return lines
+
+
+def projection_section(summary: dict) -> list[str]:
+    facts, hours, evaluation = summary["projection"], summary["projection_hours"], summary["evaluation"]
+    lines = ["", f"Evaluation ({evaluation['episodes']} episodes, one per env): "
+             f"{evaluation['untrained_policy_s']:.3f} s with the initial network (mean length "
+             f"{evaluation['untrained_policy_episode_length']:.1f}), {evaluation['time_limit_bound_s']:.3f} s when "
+             f"every episode runs to the {evaluation['max_steps']}-step limit",
+             "", f"Figure-2 grid: {facts['maps']} maps x {facts['algorithms']} algorithms x {facts['seeds']} seeds "
+             f"x {facts['frames_per_run']:,} frames = {facts['runs']} runs, --jobs {facts['jobs']}"]
+    for algo, speed in summary["algorithms_fps"].items():
+        lines.append(f"  {algo:<22} {speed['fps']:>9,.0f} frames/s  ({speed['source']})")
+    lines += [
+        f"  without evaluation                               {hours['without_eval']:>8.1f} h",
+        f"  with evaluation every {facts['eval_every']} frames ({facts['eval_episodes']} episodes): "
+        f"{hours['with_eval_untrained_policy']:.1f} h (initial-network cost) to "
+        f"{hours['with_eval_time_limit_bound']:.1f} h (time-limit bound)",
+    ]
+    seeds = facts["seeds"]
+    lines.append(f"  with --batch-seeds {seeds}: {hours[f'batch_seeds_{seeds}_without_eval']:.1f} h without evaluation, "
+                 f"{hours[f'batch_seeds_{seeds}_with_eval_time_limit_bound']:.1f} h with it (time-limit bound)")
+    lines += [f"  assumes {a}" for a in facts["assumptions"]]
+    return lines
+
+
+def footer(summary: dict) -> list[str]:
+    versions, threads = summary["versions"], summary["threads"]
+    return [
+        "", f"Precision: {summary['precision']['measured']} measured. {summary['precision']['bf16']}.",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in versions.items() if k not in ("platform", "cpu")),
+        f"Machine: {versions['cpu']}, {threads['usable_cores']} usable cores; {versions['platform']}",
+        f"Threads: torch {threads['torch_threads_per_measurement']}, interop "
+        f"{threads['torch_interop_threads_per_measurement']}, OMP_NUM_THREADS={threads['OMP_NUM_THREADS']}, "
+        f"MKL_NUM_THREADS={threads['MKL_NUM_THREADS']}, pinned to core {threads['pinned_core']}",
+    ]
+
+
+def render(summary: dict) -> str:
+    shares = summary["time_shares"]
+    lines = [*header(summary), *env_section(summary["env_steps"]), *training_section(summary),
+             *shares_section(shares),
+             *breakdown_section(shares["ppo_igx"], "Inside one igx PPO update", "update/collect/env_step"),
+             *breakdown_section(shares["ppo_sb3"], "Inside one SB3 PPO iteration", "collect/env_step"),
+             *memory_section(summary["peak_rss_mb"], summary["measurement_wall_s"]), *projection_section(summary), *footer(summary)]
+    return "\n".join(lines) + "\n"

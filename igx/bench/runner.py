@@ -1,0 +1,135 @@
+"""Plans the measurements, runs each in its own pinned child process, one after another.
+
+One after another, so that no measurement competes with another for the core; each in a fresh
+process, so that none inherits another's allocator state, caches or imported libraries (SB3 is
+only ever loaded in SB3's children). The parent only starts children and reads their JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+GROUP_SEEDS = 10  # a Figure-2 group: the paper's 10 seeds, trained together by one worker
+QUICK = {"repeats": 3, "seconds": 0.5, "burn_in": 0}
+FULL = {"repeats": 5, "seconds": 2.0, "burn_in": 32}  # burn-in: see igx.bench.training
+ENV_NS = (16, 256)
+
+
+@dataclass(frozen=True)
+class BenchOptions:
+    quick: bool
+    repeats: int
+    seconds: float  # length of one timed window
+    burn_in: int  # untimed training updates before the timed windows
+    core: int
+    all_algorithms: bool  # measure every Figure-2 algorithm for the projection (else PPO and ELF stand in)
+
+    @property
+    def env_seconds(self) -> float:
+        return self.seconds / 2 if self.quick else self.seconds
+
+
+@dataclass(frozen=True)
+class Measurement:
+    label: str
+    kind: str  # a name in igx.bench.measure.MEASUREMENTS
+    params: dict
+    title: str  # what the progress line says
+
+
+def usable_cores() -> list[int]:
+    return sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else list(range(os.cpu_count() or 1))
+
+
+def make_options(quick: bool, repeats: int | None, seconds: float | None, burn_in: int | None,
+                 core: int | None) -> BenchOptions:
+    defaults = QUICK if quick else FULL
+    return BenchOptions(quick=quick, repeats=repeats or defaults["repeats"], seconds=seconds or defaults["seconds"],
+                        burn_in=defaults["burn_in"] if burn_in is None else burn_in,
+                        core=usable_cores()[-1] if core is None else core, all_algorithms=not quick)
+
+
+def training(label: str, algo: str, seeds: int, options: BenchOptions, title: str) -> Measurement:
+    return Measurement(label, "igx_training", {"algo": algo, "seeds": seeds, **training_window(options)}, title)
+
+
+def training_window(options: BenchOptions) -> dict:
+    return {"seconds": options.seconds, "repeats": options.repeats, "burn_in": options.burn_in}
+
+
+def projection_algorithms(options: BenchOptions) -> list[str]:
+    """Algorithms measured only for the projection (PPO and ELF are measured anyway).
+
+    Teacher Distill then PPO is not measured: its two phases are Teacher Distill's and PPO's
+    streams, so its speed follows from theirs (``projection.algorithm_speeds``).
+    """
+    if not options.all_algorithms:
+        return []
+    from igx.agents.spec import figure2_ids
+
+    return [a for a in figure2_ids() if a not in ("ppo", "elf", "teacher_distill_ppo")]
+
+
+def plan(options: BenchOptions) -> list[Measurement]:
+    window = training_window(options)
+    measurements = [
+        Measurement("env_steps", "env_steps", {"ns": list(ENV_NS), "seconds": options.env_seconds,
+                                               "repeats": options.repeats}, "env steps/s (igx vs SyncVectorEnv)"),
+        training("ppo/igx", "ppo", 1, options, "PPO, igx, one run"),
+        Measurement("ppo/sb3", "sb3_training", window, "PPO, Stable-Baselines3"),
+        training("ppo/igx_grouped", "ppo", GROUP_SEEDS, options, f"PPO, igx, {GROUP_SEEDS} seeds in lockstep"),
+        training("elf/igx", "elf", 1, options, "ELF, igx, one run"),
+        Measurement("profile/ppo/igx", "igx_profile", {"algo": "ppo", **window},
+                    "time shares, PPO, igx"),
+        Measurement("profile/ppo/sb3", "sb3_profile", window,
+                    "time shares, PPO, Stable-Baselines3"),
+        Measurement("profile/elf/igx", "igx_profile", {"algo": "elf", **window},
+                    "time shares, ELF, igx"),
+        Measurement("evaluation", "igx_evaluation", {"repeats": options.repeats}, "one evaluation (512 episodes)"),
+    ]
+    measurements += [training(f"algo/{algo}", algo, 1, options, f"{algo}, igx, one run (projection)")
+                     for algo in projection_algorithms(options)]
+    return measurements
+
+
+def child_environment() -> dict[str, str]:
+    """The parent's environment, one thread for every math library, igx importable."""
+    import igx
+
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    root = str(Path(igx.__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([root, *([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])])
+    return env
+
+
+class ChildFailed(RuntimeError):
+    """A measuring child exited with an error (a bug, reported with the child's stderr)."""
+
+
+def run_child(measurement: Measurement, core: int, timeout: float = 900.0) -> dict:
+    task = json.dumps({"kind": measurement.kind, "params": measurement.params, "core": core})
+    done = subprocess.run([sys.executable, "-m", "igx.bench.child", task], env=child_environment(),
+                          capture_output=True, text=True, timeout=timeout)
+    if done.returncode != 0 or not done.stdout.strip():
+        raise ChildFailed(f"{measurement.label} failed (exit {done.returncode}):\n{done.stderr[-4000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def run_all(options: BenchOptions, progress: Callable[[str], None] = lambda _: None) -> dict[str, dict]:
+    """Every planned measurement's result, by label, measured one after another."""
+    results = {}
+    measurements = plan(options)
+    for index, measurement in enumerate(measurements, start=1):
+        progress(f"[{index}/{len(measurements)}] {measurement.title}")
+        results[measurement.label] = run_child(measurement, options.core)
+    return results
+
+
+def options_json(options: BenchOptions) -> dict:
+    return {**asdict(options), "env_seconds": options.env_seconds}

@@ -1,0 +1,141 @@
+"""From the children's raw results to the named comparisons `igx bench --json` prints.
+
+Every figure is the median of its repetitions; every ratio against SB3 divides two medians
+measured in this same invocation, on the same pinned core.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+from importlib import metadata
+
+from igx.bench import projection
+from igx.bench.runner import GROUP_SEEDS, BenchOptions, options_json, usable_cores
+from igx.bench.timing import finite_ratio, median
+
+BF16_LINE = ("bf16: not available in this build (the trainer trains in fp32 only; "
+             "`--precision bf16` is not implemented), so no bf16 figure is reported")
+ELF_REFERENCE = "SB3 has no ELF: ELF's ratio is against SB3 PPO, the nearest reference point"
+PACKAGES = ("igx", "torch", "numpy", "gymnasium", "minigrid", "stable-baselines3")
+
+
+def fps(result: dict) -> float:
+    return float(result["fps"]["median"])
+
+
+def cpu_fps(result: dict) -> float:
+    return float(result["fps"]["cpu_median"])
+
+
+def samples(**results: dict) -> dict:
+    return {name: {"wall": r["fps"]["samples"], "cpu_time": r["fps"]["cpu_samples"]} for name, r in results.items()}
+
+
+def training_comparisons(results: dict[str, dict]) -> dict:
+    one, sb3, grouped, elf = (results[k] for k in ("ppo/igx", "ppo/sb3", "ppo/igx_grouped", "elf/igx"))
+    return {
+        "ppo": {"igx_fps": fps(one), "sb3_fps": fps(sb3), "ratio_vs_sb3": finite_ratio(fps(one), fps(sb3)),
+                "igx_fps_cpu_time": cpu_fps(one), "sb3_fps_cpu_time": cpu_fps(sb3),
+                "ratio_vs_sb3_cpu_time": finite_ratio(cpu_fps(one), cpu_fps(sb3)),
+                "samples": samples(igx=one, sb3=sb3)},
+        f"ppo_grouped_{GROUP_SEEDS}": {
+            "seeds": GROUP_SEEDS, "igx_fps": fps(grouped), "igx_fps_per_seed": fps(grouped) / GROUP_SEEDS,
+            "sb3_fps": fps(sb3), "ratio_vs_sb3": finite_ratio(fps(grouped), fps(sb3)),
+            "ratio_vs_igx_one_run": finite_ratio(fps(grouped), fps(one)),
+            "igx_fps_cpu_time": cpu_fps(grouped), "ratio_vs_sb3_cpu_time": finite_ratio(cpu_fps(grouped), cpu_fps(sb3)),
+            "ratio_vs_igx_one_run_cpu_time": finite_ratio(cpu_fps(grouped), cpu_fps(one)),
+            "samples": samples(igx=grouped),
+        },
+        "elf": {"igx_fps": fps(elf), "sb3_ppo_fps": fps(sb3), "ratio_vs_sb3_ppo": finite_ratio(fps(elf), fps(sb3)),
+                "ratio_vs_igx_ppo": finite_ratio(fps(elf), fps(one)), "igx_fps_cpu_time": cpu_fps(elf),
+                "ratio_vs_sb3_ppo_cpu_time": finite_ratio(cpu_fps(elf), cpu_fps(sb3)), "reference": ELF_REFERENCE,
+                "samples": samples(igx=elf)},
+    }
+
+
+def time_shares(results: dict[str, dict]) -> dict:
+    labels = {"ppo_igx": "profile/ppo/igx", "ppo_sb3": "profile/ppo/sb3", "elf_igx": "profile/elf/igx"}
+    return {name: {k: v for k, v in results[label].items() if k not in ("process", "algo")}
+            for name, label in labels.items()}
+
+
+def evaluation_summary(result: dict) -> dict:
+    return {
+        "episodes": result["episodes"], "max_steps": result["max_steps"],
+        "untrained_policy_s": median(result["untrained_policy"]["seconds"]),
+        "untrained_policy_episode_length": result["untrained_policy"]["episode_length_mean"],
+        "time_limit_bound_s": median(result["time_limit_bound"]["seconds"]),
+        "time_limit_bound_episode_length": result["time_limit_bound"]["episode_length_mean"],
+    }
+
+
+def measured_algorithm_speeds(results: dict[str, dict]) -> dict[str, float]:
+    speeds = {"ppo": fps(results["ppo/igx"]), "elf": fps(results["elf/igx"])}
+    speeds.update({label.split("/", 1)[1]: fps(r) for label, r in results.items() if label.startswith("algo/")})
+    return speeds
+
+
+def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int) -> dict:
+    from igx.agents.spec import figure2_ids
+
+    speeds = projection.algorithm_speeds(measured_algorithm_speeds(results), figure2_ids())
+    grouped_factor = finite_ratio(fps(results["ppo/igx_grouped"]), fps(results["ppo/igx"]))
+    return {"algorithms_fps": speeds,
+            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor),
+            "projection": projection.grid_facts(speeds, jobs)}
+
+
+def versions() -> dict:
+    found = {}
+    for package in PACKAGES:
+        try:
+            found[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            found[package] = "not installed as a distribution"
+    import igx
+    import torch
+
+    found["igx"] = igx.__version__  # a source checkout has no distribution metadata
+
+    found["torch"] = torch.__version__  # the imported build (its local tag says cpu / cuda)
+    return {"python": platform.python_version(), **found, "platform": platform.platform(), "cpu": cpu_model()}
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
+    processes = [r["process"] for r in results.values()]
+    return {
+        "torch_threads_per_measurement": sorted({p["torch_threads"] for p in processes}),
+        "torch_interop_threads_per_measurement": sorted({p["torch_interop_threads"] for p in processes}),
+        "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "pinned_core": options.core,
+        "usable_cores": len(usable_cores()), "machine_cores": os.cpu_count(),
+        "one_measurement_at_a_time": True,
+    }
+
+
+def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
+    evaluation = evaluation_summary(results["evaluation"])
+    return {
+        **training_comparisons(results),
+        "env_steps": results["env_steps"]["by_n"],
+        "time_shares": time_shares(results),
+        "peak_rss_mb": {label: r["process"]["peak_rss_mb"] for label, r in results.items()},
+        "measurement_wall_s": {label: r["process"]["wall_s"] for label, r in results.items()},
+        "evaluation": evaluation,
+        **projection_summary(results, evaluation, jobs=len(usable_cores())),
+        "precision": {"measured": "fp32", "bf16": BF16_LINE},
+        "versions": versions(),
+        "threads": threads(options, results),
+        "options": options_json(options),
+    }

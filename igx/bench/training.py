@@ -1,0 +1,105 @@
+"""igx's side of the benchmark: training frames/s, where an update's time goes, evaluation cost.
+
+Trainers are built exactly as a worker builds them (`Trainer(resolved config, seed)`, the paper's
+defaults) and stepped with `update()`. A group of seeds is stepped in lockstep, one update of each
+member in turn, as `igx.agents.loop.train_cohort` does; the loop's metric sink, evaluations and
+checkpoints are left out here (evaluation is timed on its own, for the projection).
+
+Speed depends on how far training has gone, so timed windows follow a burn-in of updates (the
+full benchmark: 32). Within about 20 updates a third of Adam's first moments (those of units
+whose gradients went to zero) decay into float32 denormals and stay there; arithmetic on
+denormals is slow on x86, and an update gets about a fifth slower from then on. A run of 2^20
+frames spends almost all its updates past that point, so the burned-in speed is what projects.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+
+from igx.bench.instrument import IGX_SHARES, SectionTimer, instrument_igx, profiled_windows
+from igx.bench.timing import run_steps, timed_calls, timed_windows
+
+BENCH_ENV = "late_explore"
+
+
+def paper_config(algo: str, env_id: str = BENCH_ENV) -> dict:
+    """The resolved configuration a run of `algo` on `env_id` trains with: no overrides."""
+    import environments
+    from igx.agents.config import resolve
+
+    return resolve(algo, env_id, environments.get_env_info(env_id).family, {}).config
+
+
+def build_trainers(algo: str, seeds: int) -> list:
+    from igx.agents.trainer import Trainer
+
+    config = paper_config(algo)
+    return [Trainer(config, seed) for seed in range(seeds)]
+
+
+def lockstep_update(trainers: list) -> int:
+    """One update of every trainer in turn (train_cohort's order); the frames they consumed."""
+    before = sum(t.frames for t in trainers)
+    for trainer in trainers:
+        trainer.update()
+    return sum(t.frames for t in trainers) - before
+
+
+def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, burn_in: int) -> dict:
+    """Aggregate frames/s of `seeds` trainers of `algo` (1: one run) in lockstep, one process,
+    after `burn_in` lockstep updates."""
+    trainers = build_trainers(algo, seeds)
+
+    def warm_up() -> None:
+        if burn_in:
+            run_steps(lambda: lockstep_update(trainers), burn_in)
+        else:  # one member's update warms what the process shares (lazy imports, allocator)
+            lockstep_update(trainers[:1])
+
+    windows = timed_windows(lambda: lockstep_update(trainers), seconds, repeats, warm_up=warm_up)
+    frames_per_update = trainers[0].frames // max(trainers[0].updates, 1)
+    return {"algo": algo, "seeds": seeds, "fps": windows, "frames_per_update": frames_per_update,
+            "burn_in_updates": burn_in}
+
+
+def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int) -> dict:
+    """Time shares of one run's updates, and ms per update of every instrumented section."""
+    trainer = build_trainers(algo, 1)[0]
+    run_steps(trainer.update, max(burn_in, 1))  # untimed: burn-in, or at least a warm-up
+    timer = SectionTimer()
+    instrument_igx(timer, trainer)
+    return {"algo": algo, **profiled_windows(timer, trainer.update, seconds, repeats, IGX_SHARES)}
+
+
+def never_ending_copy(network):
+    """A copy of `network` that never picks toggle or done, the two actions that end an episode,
+    so that every evaluation episode runs to the time limit: the costliest evaluation there is."""
+    from environments.minigrid.expert import DONE, TOGGLE
+
+    bounded = copy.deepcopy(network)
+    with torch.no_grad():
+        bounded.policy_head[-1].bias[[TOGGLE, DONE]] = -1e4  # softmax gives exactly 0 in fp32
+    return bounded
+
+
+def measure_evaluation(repeats: int) -> dict:
+    """Seconds per evaluation (the configured eval_episodes, one episode per env, sampled actions)."""
+    from igx.agents.evaluate import evaluate
+
+    trainer = build_trainers("ppo", 1)[0]
+    bounded = never_ending_copy(trainer.deployed)
+    last: dict = {}
+
+    def evaluate_with(network, key):
+        last[key] = evaluate(network, trainer.eval_env, trainer.eval_generator, trainer.frames)
+
+    untrained = timed_calls(lambda: evaluate_with(trainer.deployed, "untrained"), repeats)
+    time_limit = timed_calls(lambda: evaluate_with(bounded, "time_limit"), repeats)
+    return {
+        "episodes": last["untrained"].episodes,
+        "max_steps": trainer.eval_env.max_steps,
+        "untrained_policy": {"seconds": untrained, "episode_length_mean": last["untrained"].episode_length_mean},
+        "time_limit_bound": {"seconds": time_limit, "episode_length_mean": last["time_limit"].episode_length_mean},
+    }

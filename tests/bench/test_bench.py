@@ -1,0 +1,138 @@
+"""`igx bench`: it runs and reports every figure; nothing here asserts a speed (the machine decides).
+
+The benchmark's SB3 policy must be igx's network, or the comparison means nothing: with igx's
+weights copied in, it gives igx's outputs on the same observations.
+"""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from clitools import igx, igx_json
+
+TOP_LEVEL_KEYS = ("ppo", "ppo_grouped_10", "elf", "env_steps", "time_shares", "peak_rss_mb", "evaluation",
+                  "algorithms_fps", "projection_hours", "projection", "precision", "versions", "threads")
+FIGURES = {
+    "ppo": ("igx_fps", "sb3_fps", "ratio_vs_sb3", "igx_fps_cpu_time", "sb3_fps_cpu_time", "ratio_vs_sb3_cpu_time"),
+    "ppo_grouped_10": ("igx_fps", "igx_fps_per_seed", "sb3_fps", "ratio_vs_sb3", "ratio_vs_igx_one_run"),
+    "elf": ("igx_fps", "sb3_ppo_fps", "ratio_vs_sb3_ppo"),
+    "evaluation": ("untrained_policy_s", "time_limit_bound_s"),
+    "projection_hours": ("without_eval", "with_eval_untrained_policy", "with_eval_time_limit_bound",
+                         "batch_seeds_10_without_eval"),
+}
+
+
+def positive_finite(value) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return igx_json("bench", "--quick", "--json", "--repeats", "1", "--seconds", "0.2")
+
+
+def test_every_comparison_is_reported(bench):
+    assert all(key in bench for key in TOP_LEVEL_KEYS)
+    for section, keys in FIGURES.items():
+        for key in keys:
+            assert positive_finite(bench[section][key]), (section, key, bench[section][key])
+
+
+def test_env_steps_and_memory_are_positive(bench):
+    assert set(bench["env_steps"]) == {"16", "256"}
+    for row in bench["env_steps"].values():
+        assert all(positive_finite(row[k]) for k in ("igx_vec_steps_per_s", "sync_vector_env_steps_per_s", "speedup"))
+    assert len(bench["peak_rss_mb"]) >= 9 and all(positive_finite(mb) for mb in bench["peak_rss_mb"].values())
+
+
+def test_time_shares_cover_the_wall_time(bench):
+    for name in ("ppo_igx", "ppo_sb3", "elf_igx"):
+        shares = bench["time_shares"][name]["shares"]
+        assert {"optimise", "env_step", "acting", "other"} <= set(shares)
+        assert all(math.isfinite(s) and s >= 0 for s in shares.values())
+        assert sum(shares.values()) == pytest.approx(1.0, abs=0.02)
+        assert positive_finite(shares["optimise"]) and positive_finite(shares["env_step"])
+
+
+def test_every_figure2_algorithm_has_a_speed(bench):
+    speeds = bench["algorithms_fps"]
+    assert len(speeds) == 9 and all(positive_finite(s["fps"]) and s["source"] for s in speeds.values())
+    assert bench["projection"]["runs"] == 720
+
+
+def test_versions_threads_and_precision_are_stated(bench):
+    assert bench["threads"]["torch_threads_per_measurement"] == [1]
+    assert bench["versions"]["stable-baselines3"][0].isdigit()
+    assert bench["precision"]["measured"] == "fp32" and "not available" in bench["precision"]["bf16"]
+
+
+def test_bf16_is_refused_with_a_clear_line():
+    result = igx("bench", "--precision", "bf16")
+    assert result.exit_code == 2
+    assert "bf16 is not available in this build" in result.output
+
+
+def test_projection_adds_up_runs_over_jobs():
+    from igx.agents.spec import figure2_ids
+    from igx.bench.projection import algorithm_speeds, grid_hours
+
+    one_hour = 2**20 / 3600.0  # frames/s at which a 2^20-frame run trains in one hour
+    speeds = algorithm_speeds({"ppo": one_hour, "elf": one_hour / 2}, figure2_ids())
+    assert speeds["elf"]["fps"] == one_hour / 2 and speeds["advisor"]["source"].startswith("PPO")
+    evaluation = {"max_steps": 162, "untrained_policy_s": 0.0, "time_limit_bound_s": 0.0}
+    hours = grid_hours(speeds, evaluation, jobs=2, grouped_factor=1.0)
+    assert hours["without_eval"] == pytest.approx((8 * 8 * 10 * 1 + 8 * 10 * 2) / 2)
+    assert hours["with_eval_time_limit_bound"] == pytest.approx(hours["without_eval"])
+    evaluation["untrained_policy_s"] = 3600.0 / 128  # 128 evaluations per run: one more hour each
+    assert grid_hours(speeds, evaluation, 2, 1.0)["with_eval_untrained_policy"] == pytest.approx(
+        hours["without_eval"] + 720 / 2)
+
+
+def igx_outputs(network, obs: dict[str, np.ndarray]):
+    from igx.agents.rollout import to_tensors
+
+    logits, values = network(to_tensors(obs))
+    return torch.log_softmax(logits, dim=-1), values
+
+
+def sb3_outputs(policy, obs: dict[str, np.ndarray]):
+    tensors, _ = policy.obs_to_tensor({k: obs[k] for k in ("image", "observed_color")})
+    distribution = policy.get_distribution(tensors)
+    return distribution.distribution.logits, policy.predict_values(tensors).squeeze(-1)
+
+
+def copy_igx_weights(policy, network) -> None:
+    """igx's parameters into SB3's layers, module by module (the two layouts differ only in names)."""
+    pairs = [
+        (policy.features_extractor.object_embedding, network.object_embedding),
+        (policy.features_extractor.color_embedding, network.color_embedding),
+        (policy.features_extractor.memory_embedding, network.memory_embedding),
+        (policy.features_extractor.trunk, network.trunk),
+        (policy.mlp_extractor.policy_net[0], network.policy_head[0]),
+        (policy.action_net, network.policy_head[2]),
+        (policy.mlp_extractor.value_net[0], network.value_head[0]),
+        (policy.value_net, network.value_head[2]),
+    ]
+    for theirs, ours in pairs:
+        theirs.load_state_dict(ours.state_dict())
+
+
+@torch.no_grad()
+def test_sb3_policy_is_igx_network():
+    from environments.minigrid.vector import MinigridVecEnv
+    from igx.agents.nets import MinigridActorCritic
+    from igx.bench.sb3_baseline import build_model
+
+    model = build_model()
+    network = MinigridActorCritic(num_actions=7, hidden_size=256)
+    copy_igx_weights(model.policy, network)
+    env = MinigridVecEnv("late_explore", list(range(32)))
+    obs, rng = env.reset(), np.random.default_rng(0)
+    for _ in range(20):  # past the first ball sightings, so observed_color varies
+        obs = env.step(rng.integers(0, 3, size=32))[0]
+    assert len(set(obs["observed_color"].tolist())) > 1
+    ours, theirs = igx_outputs(network, obs), sb3_outputs(model.policy, obs)
+    torch.testing.assert_close(theirs[0], ours[0])
+    torch.testing.assert_close(theirs[1], ours[1])
