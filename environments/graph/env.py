@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 from gymnasium import spaces
 
 from environments.graph import dynamics
@@ -30,6 +31,21 @@ def observation_space(example: GraphExample) -> spaces.Dict:
     )
 
 
+def checked_action(action, episode_over: bool) -> int:
+    """`action` as an int in 0..2; a ValueError (and no change to the env) for anything else."""
+    if episode_over:
+        raise ValueError("the episode is over (or was never started): call reset() before step()")
+    valid = f"an integer in 0..{NUM_ACTIONS - 1}"
+    integral = isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_))
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        integral, action = True, action.item()
+    if not integral:
+        raise ValueError(f"action must be {valid}, got {action!r} ({type(action).__name__})")
+    if not 0 <= action < NUM_ACTIONS:
+        raise ValueError(f"action must be {valid}, got {action}")
+    return int(action)
+
+
 class GraphExampleEnv(gym.Env):
     metadata = {"render_modes": ["ansi"], "render_fps": 1}
 
@@ -42,6 +58,7 @@ class GraphExampleEnv(gym.Env):
         self.action_space = spaces.Discrete(NUM_ACTIONS)
         self.observation_space = observation_space(self.example)
         self._node, self._knowledge, self._x, self._step = START_NODE, UNKNOWN, 0, 0
+        self._episode_over = True  # until the first reset: stepping now is an error, not a no-op
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -49,16 +66,17 @@ class GraphExampleEnv(gym.Env):
         self._node = START_NODE
         self._knowledge = int(dynamics.initial_knowledge(self.example, self._x))
         self._step = 0
+        self._episode_over = False
         return self._observation(), {}
 
     def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be one of 0..{NUM_ACTIONS - 1}, got {action!r}")
-        moved = dynamics.step(self.example, self._node, self._knowledge, self._x, int(action))
+        action = checked_action(action, self._episode_over)
+        moved = dynamics.step(self.example, self._node, self._knowledge, self._x, action)
         self._node, self._knowledge = int(moved.node), int(moved.knowledge)
         self._step += 1
         terminated = bool(moved.terminated)
         truncated = self._step >= self.max_steps and not terminated
+        self._episode_over = terminated or truncated
         return self._observation(), float(moved.reward), terminated, truncated, {"success": bool(moved.success)}
 
     def render(self) -> str | None:

@@ -19,6 +19,23 @@ from environments.graph.examples import MAX_STEPS, NUM_ACTIONS, START_NODE, get_
 OBSERVATION_KEYS = ("node", "knowledge", "expert", "step")
 
 
+def checked_actions(actions, num_envs: int) -> np.ndarray:
+    """`actions` as int64 (N,), checked before any env moves; a ValueError says what is valid."""
+    valid = f"an integer array of shape ({num_envs},) with values in 0..{NUM_ACTIONS - 1}"
+    try:
+        array = np.asarray(actions)
+    except ValueError:  # a ragged nesting
+        raise ValueError(f"actions must be {valid}, got {actions!r}") from None
+    if array.dtype.kind not in "iu":  # floats would be truncated, bools taken for 0 and 1
+        raise ValueError(f"actions must be {valid}, got dtype {array.dtype}")
+    if array.shape != (num_envs,):
+        raise ValueError(f"actions must be {valid}, got shape {array.shape}")
+    outside = array[(array < 0) | (array >= NUM_ACTIONS)]
+    if outside.size:
+        raise ValueError(f"actions must be {valid}, got {outside[0]}")
+    return array.astype(np.int64)
+
+
 class GraphVecEnv:
     num_actions = NUM_ACTIONS
     max_steps = MAX_STEPS
@@ -42,9 +59,7 @@ class GraphVecEnv:
         return self._observation()
 
     def step(self, actions: np.ndarray):
-        actions = np.asarray(actions, dtype=np.int64)
-        if actions.shape != (self.num_envs,) or actions.min() < 0 or actions.max() >= NUM_ACTIONS:
-            raise ValueError(f"actions must be int64 ({self.num_envs},) in 0..{NUM_ACTIONS - 1}")
+        actions = checked_actions(actions, self.num_envs)
         moved = dynamics.step(self.example, self._node, self._knowledge, self._x, actions)
         self._node, self._knowledge = moved.node.astype(np.int64), moved.knowledge.astype(np.int64)
         self._step += 1

@@ -65,6 +65,7 @@ class ImpossiblyGoodEnv(MiniGridEnv):
         self.observation_space = observation_space(self.map.max_steps)
         self.goal_color = GOAL_COLORS[0]
         self.observed_color = GREY
+        self.episode_over = True  # until the first reset: stepping now is an error, not a no-op
 
     @property
     def goal_door(self) -> tuple[int, int]:
@@ -81,15 +82,19 @@ class ImpossiblyGoodEnv(MiniGridEnv):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         minigrid_obs, info = super().reset(seed=seed, options=options)
         self.observed_color = GREY
+        self.episode_over = False
         return self._observation(minigrid_obs["image"]), info
 
     def step(self, action):
+        # Checked first: Minigrid counts the step before it rejects an unknown action.
+        action = checked_action(action, self.episode_over)
         # Minigrid's step moves, picks up, drops, toggles, counts the step and flags the time limit.
         minigrid_obs, _, _, at_time_limit, info = super().step(action)
-        terminated = int(action) in (TOGGLE, DONE)
-        success = int(action) == DONE and self.at_goal_door()
+        terminated = action in (TOGGLE, DONE)
+        success = action == DONE and self.at_goal_door()
         reward = float(self._reward()) if success else 0.0
         truncated = bool(at_time_limit) and not terminated
+        self.episode_over = terminated or truncated
         return self._observation(minigrid_obs["image"]), reward, terminated, truncated, {**info, "success": success}
 
     def at_goal_door(self) -> bool:
@@ -110,6 +115,21 @@ class ImpossiblyGoodEnv(MiniGridEnv):
             "expert": self.expert_action(),
             "step": int(self.step_count),
         }
+
+
+def checked_action(action, episode_over: bool) -> int:
+    """`action` as an int in 0..6; a ValueError (and no change to the env) for anything else."""
+    if episode_over:
+        raise ValueError("the episode is over (or was never started): call reset() before step()")
+    valid = f"an integer in 0..{NUM_ACTIONS - 1}"
+    integral = isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_))
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        integral, action = True, action.item()
+    if not integral:
+        raise ValueError(f"action must be {valid}, got {action!r} ({type(action).__name__})")
+    if not 0 <= action < NUM_ACTIONS:
+        raise ValueError(f"action must be {valid}, got {action}")
+    return int(action)
 
 
 def observation_space(max_steps: int) -> spaces.Dict:

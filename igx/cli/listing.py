@@ -40,11 +40,13 @@ def ls_command(
     from igx.cli.choices import canonical_algo_filter, canonical_env_filter
 
     registry = open_registry_for_reading()
-    runs = registry.list_runs(status=status, algo=canonical_algo_filter(algo), env=canonical_env_filter(env),
-                              group=group, limit=None if show_all else limit)
-    if quiet:
-        sys.stdout.write("".join(f"{r.id}\n" for r in runs))
-    elif as_json:
+    selection = dict(status=status, algo=canonical_algo_filter(algo), env=canonical_env_filter(env), group=group,
+                     limit=None if show_all else limit)
+    if quiet:  # ids only: no run's configuration needs decoding (seconds on 100,000 runs)
+        sys.stdout.write("".join(f"{run_id}\n" for run_id in registry.list_run_ids(**selection)))
+        return
+    runs = registry.list_runs(**selection)
+    if as_json:
         output.print_json([r.to_json() for r in runs])
     else:
         output.stdout.print(runs_table(runs))

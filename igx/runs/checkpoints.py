@@ -2,7 +2,8 @@
 
 Written to a temp file in the same directory, flushed and fsynced, moved into place with
 `os.replace`, then the directory is fsynced; the registry records the file's sha256 only after the
-replace. So a checkpoint interrupted mid-write leaves the previous one intact and usable. Loading
+replace. So a checkpoint interrupted mid-write leaves the previous one intact and usable; a write
+that fails (a full disk) removes its temp file and says so. Loading verifies the sha256 first and
 uses `torch.load(weights_only=True)` only: no pickle ever runs code.
 """
 
@@ -16,8 +17,10 @@ from pathlib import Path
 import torch
 
 from igx.errors import IgxError
+from igx.runs.faults import fault_point
 
 CHECKPOINT_PREFIX = "checkpoint-"
+TEMP_MARK = ".tmp-"  # `.checkpoint-<frames>.pt.tmp-<pid>`: a write in progress, or one that died
 KEEP = 2  # the newest and the one before it, so a corrupt newest still leaves a valid one
 
 
@@ -25,14 +28,24 @@ class CheckpointError(IgxError):
     pass
 
 
-def write_atomically(path: Path, payload: bytes) -> None:
+def write_atomically(path: Path, payload: bytes, *, fault: str | None = None) -> None:
+    """Temp file, fsync, replace, fsync the directory. A failed write (OSError) removes its temp file,
+    so a full disk is not left fuller; `fault` names the fault point half-way through (faults.py)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as handle:
-        handle.write(payload)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    tmp = path.with_name(f".{path.name}{TEMP_MARK}{os.getpid()}")
+    data = memoryview(payload)
+    try:
+        with open(tmp, "wb") as handle:
+            handle.write(data[: len(data) // 2])
+            if fault is not None:
+                fault_point(fault)
+            handle.write(data[len(data) // 2 :])
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     directory = os.open(path.parent, os.O_RDONLY)
     try:
         os.fsync(directory)
@@ -61,6 +74,25 @@ def digest_path(path: Path) -> Path:
 def checkpoints_in(run_dir: Path) -> list[Path]:
     """Checkpoint files, newest (most frames) first."""
     return sorted(run_dir.glob(f"{CHECKPOINT_PREFIX}*.pt"), reverse=True)
+
+
+def frames_of(path: Path) -> int:
+    return int(path.stem[len(CHECKPOINT_PREFIX):])
+
+
+def remove_checkpoint(path: Path) -> None:
+    path.unlink(missing_ok=True)
+    digest_path(path).unlink(missing_ok=True)
+
+
+def remove_leftovers(run_dir: Path) -> None:
+    """Temp files of writes that died, and digests whose checkpoint never made it into place.
+    Only the worker that claimed the run writes here, so nothing else can be mid-write."""
+    for tmp in run_dir.glob(f".{CHECKPOINT_PREFIX}*{TEMP_MARK}*"):
+        tmp.unlink(missing_ok=True)
+    for digest in run_dir.glob(f"{CHECKPOINT_PREFIX}*.pt.sha256"):
+        if not digest.with_suffix("").exists():
+            digest.unlink(missing_ok=True)
 
 
 def read_checkpoint(path: Path, expected_sha256: str | None = None) -> dict:
@@ -106,22 +138,44 @@ class RegistryCheckpointer:
         payload = serialise(state)
         digest = sha256_of(payload)
         path = checkpoint_path(self.run_dir, frames)
-        write_atomically(digest_path(path), digest.encode())
-        write_atomically(path, payload)
+        try:
+            write_atomically(digest_path(path), digest.encode())
+            write_atomically(path, payload, fault="checkpoint_write")
+        except OSError as exc:
+            raise CheckpointError(self.write_failure(path, exc)) from exc
         self.registry.record_checkpoint(self.run_id, path=str(path), sha256=digest, frames=frames)
         self.saved_frames = frames
-        self.prune()
+        self.prune(frames)
 
-    def prune(self) -> None:
+    def write_failure(self, path: Path, exc: OSError) -> str:
+        kept = [p for p in checkpoints_in(self.run_dir) if p != path]
+        fallback = f"its checkpoint at {frames_of(kept[0])} frames" if kept else "the beginning"
+        return (f"cannot write checkpoint {path}: {exc.strerror or exc}; the run can resume from"
+                f" {fallback} (`igx resume {self.run_id}`) once the problem is fixed")
+
+    def prune(self, frames: int) -> None:
+        """Keep the newest KEEP checkpoints up to `frames` (the one just written). Any with more
+        frames were rejected when this attempt loaded (corrupt), so they must not crowd out the
+        valid ones: otherwise a run could keep restarting from scratch."""
+        for path in checkpoints_in(self.run_dir):
+            if frames_of(path) > frames:
+                remove_checkpoint(path)
         for old in checkpoints_in(self.run_dir)[KEEP:]:
-            old.unlink(missing_ok=True)
-            digest_path(old).unlink(missing_ok=True)
+            remove_checkpoint(old)
+        remove_leftovers(self.run_dir)
 
     def load(self) -> dict | None:
+        """The newest checkpoint whose sha256 verifies; None (start over) when there is none."""
+        remove_leftovers(self.run_dir)
         candidates = checkpoints_in(self.run_dir)
         for path in candidates:
+            digest = recorded_digest(path)
+            if digest is None:
+                self.warn(f"checkpoint {path} has no sha256 beside it, so it cannot be verified:"
+                          " not loaded; trying an earlier checkpoint")
+                continue
             try:
-                return read_checkpoint(path, recorded_digest(path))
+                return read_checkpoint(path, digest)
             except CheckpointError as exc:
                 self.warn(f"{exc}; trying an earlier checkpoint")
         if candidates:

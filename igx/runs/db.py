@@ -97,6 +97,15 @@ class Database:
 
         self._retry_locked(switch)
 
+    def refresh_planner_statistics(self, table: str) -> None:
+        """SQLite only: ANALYZE `table`, so the planner knows how its index keys spread. Without
+        statistics it takes `status = 'queued'` for selective, and a claim among given ids walks
+        the queue in creation order reading every older queued row (O(queue) per claim: most of a
+        second behind 100,000 queued runs). PostgreSQL's autovacuum keeps statistics by itself."""
+        if self.sqlite_path is None or self.read_only:
+            return
+        self.write(lambda conn: conn.exec_driver_sql(f"ANALYZE {table}"), what="refresh statistics")
+
     def warn_if_network_fs(self) -> None:
         if not self.on_network_fs or str(self.sqlite_path) in _warned_paths:
             return

@@ -19,6 +19,7 @@ from igx.errors import UnknownRun
 from igx.runs import migrations, paths
 from igx.runs.db import RETRY_SECONDS, ReadOnlyRegistry, insert_ignoring_conflicts, open_database
 from igx.runs.db import upsert
+from igx.runs.faults import fault_point
 from igx.runs.liveness import HEARTBEAT_SECONDS, LOST_AFTER_SECONDS, heartbeat_is_lost
 from igx.runs.records import ENDED_STATUSES, RESUMABLE_STATUSES, Evaluation, NewRun, Run
 from igx.runs.records import StatusEvent, WorkerIdentity, parse_statuses
@@ -89,7 +90,9 @@ class Registry:
             add_events(conn, [event_row(run_id, "queued", now, "created") for run_id in created])
             return [run_record(stored[(item.group, item.seed)], now) for item in new]
 
-        return self._db.write(add, what="add runs")
+        added = self._db.write(add, what="add runs")
+        self._db.refresh_planner_statistics(runs.name)  # the queue grew: see db.py
+        return added
 
     def get(self, run_id: str) -> Run:
         """The run with id `run_id`, or with a unique id prefix of at least 4 characters."""
@@ -117,8 +120,27 @@ class Registry:
         limit: int | None = 50,
     ) -> list[Run]:
         """Most recent first; `status` (one or several) matches the effective status."""
+        listed = self._listed_rows(list(runs.c), status, algo, env, group, limit)
+        return [run_from_row(row, status=effective) for row, effective in listed]
+
+    def list_run_ids(
+        self,
+        *,
+        status: str | list[str] | None = None,
+        algo: str | None = None,
+        env: str | None = None,
+        group: str | None = None,
+        limit: int | None = 50,
+    ) -> list[str]:
+        """The ids `list_runs` returns, in its order, without reading whole rows: decoding every
+        run's configuration is most of the time `list_runs` takes on 100,000 runs (`igx ls -q`)."""
+        columns = [runs.c.id, runs.c.status, runs.c.heartbeat_at, runs.c.host, runs.c.pid, runs.c.pid_start_time]
+        return [row["id"] for row, _ in self._listed_rows(columns, status, algo, env, group, limit)]
+
+    def _listed_rows(self, columns, status, algo, env, group, limit) -> list[tuple[RowMapping, str]]:
+        """(row, effective status) of the runs the filters select, most recent first."""
         wanted = parse_statuses(status)
-        query = sa.select(runs).order_by(runs.c.created_at.desc(), runs.c.id)
+        query = sa.select(*columns).order_by(runs.c.created_at.desc(), runs.c.id)
         for column, value in ((runs.c.algo, algo), (runs.c.env, env), (runs.c.group_hash, group)):
             if value is not None:
                 query = query.where(column == value)
@@ -129,7 +151,10 @@ class Registry:
             query = query.where(runs.c.status.in_(sorted(stored)))
         if limit is not None and not limit_after_reading:
             query = query.limit(limit)
-        found = [run for run in self._read_runs(query) if wanted is None or run.status in wanted]
+        rows = self._db.read(lambda conn: conn.execute(query).mappings().all())
+        now = _now()
+        found = [(row, effective_status(row, now)) for row in rows]
+        found = [(row, effective) for row, effective in found if wanted is None or effective in wanted]
         return found if limit is None else found[:limit]
 
     def group_runs(self, group: str) -> list[Run]:
@@ -298,6 +323,7 @@ class Registry:
             upsert(conn, evaluations, values, keys=["run_id", "frames"])
             update = sa.update(runs).where(runs.c.id == run_id)
             conn.execute(update.values(last_eval_return=latest, updated_at=_now()))
+            fault_point("evaluation_transaction")
 
         self._db.write(add, what="add evaluations")
 
@@ -329,6 +355,7 @@ class Registry:
         def add(conn: Connection) -> None:
             run_row(conn, run_id)
             upsert(conn, metrics, values, keys=["run_id", "key", "frames"])
+            fault_point("metric_transaction")
 
         self._db.write(add, what="add metrics")
 
