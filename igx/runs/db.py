@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import random
+import sqlite3
 import time
 import urllib.parse
 import warnings
@@ -137,7 +138,9 @@ class Database:
         while True:
             try:
                 return attempt()
-            except sa.exc.OperationalError as exc:
+            except (sa.exc.OperationalError, sqlite3.OperationalError) as exc:
+                # raw DBAPI calls (the WAL switch while other processes create the file) raise
+                # sqlite3's own error, unwrapped: it is the same contention, retried the same way
                 if not _is_lock_contention(exc):
                     raise
                 now = time.monotonic()
@@ -272,12 +275,13 @@ def _read_only_sqlite_url(path: Path) -> sa.URL:
     return sa.URL.create("sqlite", database="file:" + urllib.parse.quote(str(path)), query=query)
 
 
-def _is_lock_contention(exc: sa.exc.OperationalError) -> bool:
-    text = str(exc.orig).lower()
+def _is_lock_contention(exc: Exception) -> bool:
+    text = str(getattr(exc, "orig", exc)).lower()
     if "locked" in text or "busy" in text:
         return True
     # PostgreSQL: serialization failure, deadlock, lock not available
-    code = getattr(exc.orig, "pgcode", None) or getattr(exc.orig, "sqlstate", None)
+    orig = getattr(exc, "orig", exc)
+    code = getattr(orig, "pgcode", None) or getattr(orig, "sqlstate", None)
     return code in ("40001", "40P01", "55P03")
 
 
