@@ -43,12 +43,18 @@ FAMILY_DEFAULTS: dict[str, dict[str, object]] = {
     "vizdoom": {"frames": 2**21, "lr": 1e-4, "recurrence": 64, "eval_every": 65536, "eval_episodes": 128,
                 "eval_pool": 16},
 }
-CHOICES = {"precision": ("fp32",)}
+CHOICES = {"precision": ("fp32", "bf16")}
 POSITIVE_KEYS = {
     "frames", "num_envs", "steps_per_env", "epochs", "minibatch_size", "lr", "adam_eps",
     "eval_every", "eval_episodes", "hidden_size", "recurrence",
 }
 UNIT_INTERVAL_KEYS = {"gamma", "gae_lambda"}
+# decisions.md "batching": seeds of one group a worker trains together by default. Feed-forward
+# families learn in one stacked pass (igx.agents.together); 10 seeds (the paper's count) was the
+# fastest in `igx bench`. ViZDoom's recurrent networks learn one seed after another, so grouping
+# them buys nothing and multiplies the engines in one process: one seed a worker.
+DEFAULT_BATCH_SEEDS = 10
+STACKED_FAMILIES = ("minigrid", "graph")
 CHECKPOINT_EVERY_UPDATES = 10  # decisions.md: checkpoint every 10 updates, at stops and at the end
 
 
@@ -135,6 +141,13 @@ def validate_recurrence(config: dict) -> None:
         if config[key] % recurrence:
             raise ConfigError(f"{key}={config[key]} must be a multiple of recurrence={recurrence} "
                               "(sequences for truncated backpropagation through time)")
+
+
+def default_batch_for_env(env_id: str) -> int:
+    """Seeds of one group a worker takes together when the user did not say (--batch-seeds)."""
+    import environments
+
+    return DEFAULT_BATCH_SEEDS if environments.get_env_info(env_id).family in STACKED_FAMILIES else 1
 
 
 def round_up(value: int, step: int) -> int:

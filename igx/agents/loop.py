@@ -1,8 +1,9 @@
 """The training loop a worker runs, against two small interfaces: a metric sink and a checkpointer.
 
-Several runs of one group can be trained in lockstep by one process (``train_cohort``): each
-member keeps its own networks, optimisers, environments and generators, so a seed's results do not
-depend on what else shares its process.
+Several runs of one group are trained together by one process (``train_cohort``): each member
+keeps its own networks, optimisers, environments and generators; members at the same point of
+training take their updates together (`igx.agents.together`: one stacked pass for all of them),
+and a seed's results do not depend on what else shares its process (tests/agents/test_together.py).
 """
 
 from __future__ import annotations
@@ -10,8 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
-from igx.agents.config import CHECKPOINT_EVERY_UPDATES
+from igx.agents.config import CHECKPOINT_EVERY_UPDATES, group_hash
 from igx.agents.evaluate import EvalResult
+from igx.agents.together import update_together
 from igx.agents.trainer import Trainer
 
 
@@ -44,10 +46,27 @@ def restore(member: Member) -> None:
         member.trainer.load_state_dict(state)
 
 
-def step(member: Member) -> None:
-    """One update, its metrics, and the evaluation when the frame schedule says so."""
+def step_together(members: list[Member]) -> None:
+    """One update of the members furthest behind, those at the same point of training together;
+    members ahead wait, so that a batch resumed from checkpoints of different ages lines up."""
+    behind = min(m.trainer.frames for m in members)
+    for cohort in in_step([m for m in members if m.trainer.frames == behind]):
+        for member, values in zip(cohort, update_together([m.trainer for m in cohort])):
+            after_update(member, values)
+
+
+def in_step(members: list[Member]) -> list[list[Member]]:
+    """Members that can update together: same configuration (bar the seed), frames and updates."""
+    cohorts: dict[tuple, list[Member]] = {}
+    for member in members:
+        trainer = member.trainer
+        cohorts.setdefault((group_hash(trainer.config), trainer.frames, trainer.updates), []).append(member)
+    return list(cohorts.values())
+
+
+def after_update(member: Member, values: dict[str, float]) -> None:
+    """The update's metrics, the evaluation when the frame schedule says so, the checkpoint."""
     trainer = member.trainer
-    values = trainer.update()
     member.sink.metrics(trainer.frames, values)
     if trainer.frames % int(trainer.config["eval_every"]) == 0:
         member.sink.evaluation(trainer.evaluate())
@@ -71,5 +90,4 @@ def train_cohort(members: list[Member], should_stop: Callable[[], bool]) -> str:
             for member in pending:
                 member.checkpointer.save(member.trainer.state_dict(), member.trainer.frames)
             return "interrupted"
-        for member in pending:
-            step(member)
+        step_together(pending)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from igx.agents import stacked
+
 NUM_OBJECT_IDS = 11
 NUM_COLOR_IDS = 6
 EMBED_DIM = 16
@@ -36,6 +38,7 @@ class ActorCritic(nn.Module):
     """Shared trunk, a policy head and a value head; feed-forward (no memory)."""
 
     recurrent = False
+    stackable = True  # seeds of a group can learn in one stacked pass (igx.agents.stacked)
 
     def __init__(self, trunk_width: int, num_actions: int, aux_policy: bool = False):
         super().__init__()
@@ -56,6 +59,16 @@ class ActorCritic(nn.Module):
         z = self.features(obs)
         aux = self.aux_policy_head(z) if self.aux_policy_head is not None else None
         return self.policy_head(z), self.value_head(z).squeeze(-1), aux
+
+    def stacked_features(self, params: stacked.Params, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        raise NotImplementedError
+
+    def stacked_outputs(self, params: stacked.Params, obs: dict[str, torch.Tensor]):
+        """`outputs` for S seeds at once: stacked parameters (S, ...), observations (S, B, ...)."""
+        z = self.stacked_features(params, obs)
+        aux = stacked.apply(self.aux_policy_head, params, "aux_policy_head.", z) if self.aux_policy_head is not None else None
+        policy = stacked.apply(self.policy_head, params, "policy_head.", z)
+        return policy, stacked.apply(self.value_head, params, "value_head.", z).squeeze(-1), aux
 
     def initial_memory(self, batch: int) -> None:
         return None
@@ -95,6 +108,14 @@ class MinigridActorCritic(ActorCritic):
         cells = cells + self.memory_embedding(obs["observed_color"].long()).unsqueeze(1)
         return self.trunk(cells.reshape(batch, VIEW_CELLS * EMBED_DIM))
 
+    def stacked_features(self, params, obs):
+        image = obs["image"].long()  # (S, B, view_x, view_y, channel)
+        seeds, batch = image.shape[:2]
+        cells = stacked.embed(params, "object_embedding", image[..., 0]) + stacked.embed(params, "color_embedding", image[..., 1])
+        cells = cells.reshape(seeds, batch, VIEW_CELLS, EMBED_DIM)
+        cells = cells + stacked.embed(params, "memory_embedding", obs["observed_color"].long()).unsqueeze(2)
+        return stacked.apply(self.trunk, params, "trunk.", cells.reshape(seeds, batch, VIEW_CELLS * EMBED_DIM))
+
 
 class GraphActorCritic(ActorCritic):
     """Tabular learner for the Section 4 examples: a joint one-hot of (node, knowledge)."""
@@ -112,10 +133,15 @@ class GraphActorCritic(ActorCritic):
         )
         init_normalized_rows(self)
 
-    def features(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def one_hot(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         joint = obs["node"].long() * self.KNOWLEDGE_VALUES + obs["knowledge"].long()
-        one_hot = nn.functional.one_hot(joint, self.num_inputs).float()
-        return self.trunk(one_hot)
+        return nn.functional.one_hot(joint, self.num_inputs).float()
+
+    def features(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        return self.trunk(self.one_hot(obs))
+
+    def stacked_features(self, params, obs):
+        return stacked.apply(self.trunk, params, "trunk.", self.one_hot(obs))
 
 
 def build_network(family: str, num_actions: int, hidden_size: int, env, aux_policy: bool = False,

@@ -19,8 +19,11 @@ HORIZON_EPISODES = 16  # decisions.md: H is the mean of the last 16 explorer epi
 
 
 class LearnerPolicy:
-    def act(self, obs: dict[str, torch.Tensor], logits: torch.Tensor, memory, generator: torch.Generator):
-        """(actions, controlled): `memory` is the recurrent memory fed with `obs` (None without)."""
+    peer_role: str | None = None  # the network whose logits `act` also needs (ELF's explorer)
+
+    def act(self, obs: dict[str, torch.Tensor], logits: torch.Tensor, generator: torch.Generator,
+            peer_logits: torch.Tensor | None = None):
+        """(actions, controlled) from the stream's own logits (and the peer's, where it needs them)."""
         actions = sample_actions(logits, generator)
         return actions, torch.ones_like(actions, dtype=torch.bool)
 
@@ -38,16 +41,16 @@ class LearnerPolicy:
 
 
 class ExpertPolicy(LearnerPolicy):
-    def act(self, obs, logits, memory, generator):
+    def act(self, obs, logits, generator, peer_logits=None):
         actions = obs["expert"].long()
         return actions, torch.zeros_like(actions, dtype=torch.bool)
 
 
 class SwitchPolicy(LearnerPolicy):
-    """ELF's switching policy; `peer` is the explorer network, `controlled` marks follower steps."""
+    """ELF's switching policy; `peer_role` names the explorer network, `controlled` marks follower steps."""
 
-    def __init__(self, peer, num_envs: int, max_steps: int, generator: torch.Generator):
-        self.peer = peer
+    def __init__(self, peer_role: str, num_envs: int, max_steps: int, generator: torch.Generator):
+        self.peer_role = peer_role
         self.max_steps = max_steps
         self.recent_lengths: deque[int] = deque(maxlen=HORIZON_EPISODES)
         self.switch_at = torch.zeros(num_envs, dtype=torch.long)
@@ -64,9 +67,8 @@ class SwitchPolicy(LearnerPolicy):
         if len(rows):
             self.switch_at[rows] = torch.randint(0, self.horizon, (len(rows),), generator=generator)
 
-    def act(self, obs, logits, memory, generator):
+    def act(self, obs, logits, generator, peer_logits=None):
         controlled = obs["step"].long() >= self.switch_at
-        peer_logits = self.peer.step(obs, memory)[0]  # recurrent: the trunk (and memory) is shared
         mixed = torch.where(controlled.unsqueeze(-1), logits, peer_logits)
         return sample_actions(mixed, generator), controlled
 
@@ -84,7 +86,7 @@ class SwitchPolicy(LearnerPolicy):
         self.recent_lengths = deque(state["recent_lengths"], maxlen=HORIZON_EPISODES)
 
 
-def build_policy(name: str, *, peer, num_envs: int, max_steps: int, generator: torch.Generator):
+def build_policy(name: str, *, peer: str | None, num_envs: int, max_steps: int, generator: torch.Generator):
     builders = {
         "learner": lambda: LearnerPolicy(),
         "expert": lambda: ExpertPolicy(),

@@ -41,6 +41,7 @@ class RecurrentActorCritic(nn.Module):
     """Heads over a (possibly shared) recurrent trunk; `step` carries the memory."""
 
     recurrent = True
+    stackable = False  # sequences with memory learn one seed at a time
     memory_size = 2 * FEATURES
 
     def __init__(self, num_actions: int, trunk: VizdoomTrunk | None = None, aux_policy: bool = False):

@@ -8,7 +8,6 @@ import numpy as np
 import torch
 
 from igx.agents.nets import ActorCritic
-from igx.agents.sampling import log_prob
 
 
 def to_tensors(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
@@ -81,10 +80,39 @@ STEP_RECORDS = ("obs", "actions", "log_probs", "values", "next_values", "rewards
                 "truncated", "expert_log_prob", "controlled", "starts", "memory")
 
 
+@dataclass
+class Forward:
+    """What a collection asks for: the trainer's network `role` on `obs` (with its memory, if any).
+
+    The answer is (logits, values, auxiliary logits or None, memory after the step or None).
+    Collections ask instead of calling the network so that a group's seeds can be answered
+    together, in one stacked pass (`igx.agents.together`).
+    """
+
+    role: str
+    obs: dict[str, torch.Tensor]
+    memory: torch.Tensor | None
+
+
+def answer_directly(networks: dict[str, ActorCritic]):
+    """Answer a lone collection's requests by calling its networks one request at a time."""
+    return lambda request: networks[request.role].step(request.obs, request.memory)
+
+
+def drive(collection, answer):
+    """Run one collection coroutine to its end, answering each request with `answer`."""
+    try:
+        request = next(collection)
+        while True:
+            request = collection.send(answer(request))
+    except StopIteration as finished:
+        return finished.value
+
+
 class Collector:
     """Owns one vectorised env set, its current observation and the stream's data policy."""
 
-    def __init__(self, env, steps: int, policy):
+    def __init__(self, env, steps: int, policy, memory: torch.Tensor | None = None):
         self.env = env
         self.steps = steps
         self.policy = policy
@@ -93,35 +121,42 @@ class Collector:
         self.running_return = np.zeros(n, dtype=np.float64)
         self.running_length = np.zeros(n, dtype=np.int64)
         self.starts = torch.ones(n, dtype=torch.bool)  # does the current observation begin an episode?
-        self.memory: torch.Tensor | None = None  # recurrent nets: memory fed with the current observation
+        self.memory = memory  # recurrent nets: memory fed with the current observation
+
+    def collect(self, networks: dict[str, ActorCritic], role: str, generator: torch.Generator) -> Rollout:
+        """One rollout acting with `networks[role]` (and the policy's peer), requests answered directly."""
+        return drive(self.collection(role, generator), answer_directly(networks))
 
     @torch.no_grad()
-    def collect(self, network: ActorCritic, generator: torch.Generator) -> Rollout:
+    def collection(self, role: str, generator: torch.Generator):
+        """The rollout as a coroutine: yields Forward requests, is sent their answers, returns the Rollout."""
         records: dict[str, list] = {k: [] for k in STEP_RECORDS}
         finished: dict[str, list] = {"returns": [], "lengths": [], "successes": []}
         truncations = []
-        if self.memory is None:
-            self.memory = network.initial_memory(self.env.num_envs)
         first_memory = self.memory
         obs_t = to_tensors(self.obs)
-        logits, values, _, memory_after = network.step(obs_t, self.memory)
+        logits, values, _, memory_after = yield Forward(role, obs_t, self.memory)
         for t in range(self.steps):
-            actions, controlled = self.policy.act(obs_t, logits, self.memory, generator)
+            peer_logits = None
+            if self.policy.peer_role is not None:  # recurrent: the trunk (and memory) is shared
+                peer_logits = (yield Forward(self.policy.peer_role, obs_t, self.memory))[0]
+            actions, controlled = self.policy.act(obs_t, logits, generator, peer_logits)
             next_obs, reward, terminated, truncated, info = self.env.step(actions.numpy())
             done = terminated | truncated
             next_obs_t = to_tensors(next_obs)
             next_memory = reset_memory(memory_after, done)
-            next_logits, next_values, _, next_memory_after = network.step(next_obs_t, next_memory)
+            next_logits, next_values, _, next_memory_after = yield Forward(role, next_obs_t, next_memory)
             bootstrap = next_values.clone()
             if truncated.any():
                 envs = torch.from_numpy(np.flatnonzero(truncated))
                 final = {k: torch.from_numpy(np.ascontiguousarray(v[truncated])) for k, v in info["final_obs"].items()}
-                bootstrap[envs] = network.step(final, select(memory_after, envs))[1]
+                bootstrap[envs] = (yield Forward(role, final, select(memory_after, envs)))[1]
                 truncations.append((t, envs, final))
-            step = {"obs": obs_t, "actions": actions, "log_probs": log_prob(logits, actions), "values": values,
+            log_probs = torch.log_softmax(logits, dim=-1)  # once for the action taken and the expert's
+            step = {"obs": obs_t, "actions": actions, "log_probs": pick(log_probs, actions), "values": values,
                     "next_values": bootstrap, "rewards": torch.from_numpy(reward.astype(np.float32)),
                     "terminated": torch.from_numpy(terminated), "truncated": torch.from_numpy(truncated),
-                    "expert_log_prob": log_prob(logits, obs_t["expert"].long()), "controlled": controlled,
+                    "expert_log_prob": pick(log_probs, obs_t["expert"].long()), "controlled": controlled,
                     "starts": self.starts, "memory": self.memory}
             for key, value in step.items():
                 records[key].append(value)
@@ -174,6 +209,11 @@ class Collector:
         self.policy.load_state_dict(state.get("policy", {}))
         self.starts = state["starts"].clone()
         self.memory = state["memory"].clone() if state["memory"] is not None else None
+
+
+def pick(log_probs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """log pi(a | s) from log-probabilities (N, A) and actions (N,), as sampling.log_prob."""
+    return log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
 
 
 def reset_memory(memory: torch.Tensor | None, done: np.ndarray) -> torch.Tensor | None:

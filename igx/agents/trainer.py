@@ -93,9 +93,10 @@ class Trainer:
         network = self.networks[stream.network]
         optimizer = torch.optim.Adam(network.parameters(), lr=float(self.config["lr"]), eps=float(self.config["adam_eps"]))
         env = self.train_env()
-        policy = build_policy(stream.data_policy, peer=self.networks.get(stream.peer), num_envs=env.num_envs,
+        policy = build_policy(stream.data_policy, peer=stream.peer, num_envs=env.num_envs,
                               max_steps=env.max_steps, generator=self.generator)
-        return StreamState(stream, Collector(env, int(self.config["steps_per_env"]), policy), optimizer)
+        collector = Collector(env, int(self.config["steps_per_env"]), policy, network.initial_memory(env.num_envs))
+        return StreamState(stream, collector, optimizer)
 
     @property
     def deployed(self) -> ActorCritic:
@@ -110,22 +111,17 @@ class Trainer:
         progress = self.frames / float(self.config["frames"])
         return [s for s in self.streams if self.window(s.stream)[0] <= progress < self.window(s.stream)[1]]
 
+    def prepare(self, collected: list[tuple[StreamState, Rollout]]) -> list[tuple[StreamState, Rollout, tuple]]:
+        """The active streams' rollouts with their shaped rewards, advantages and returns (all
+        computed before any network of this update learns)."""
+        self.share_episode_lengths(collected)
+        return [(s, r, self.advantages(s, r)) for s, r in collected]
+
     def update(self) -> dict[str, float]:
         """One collection per active stream, then one optimisation per active stream."""
-        active = self.active_streams()
-        collected = [(s, s.collector.collect(self.networks[s.stream.network], self.generator)) for s in active]
-        self.share_episode_lengths(collected)
-        prepared = [(s, r, self.advantages(s, r)) for s, r in collected]
-        metrics: dict[str, float] = {}
-        prefix_streams = len(self.streams) > 1
-        for state, rollout, (rewards, advantages, returns) in prepared:
-            stream_metrics = self.optimise(state, rollout, advantages, returns)
-            stream_metrics.update(episode_metrics(rollout, rewards))
-            prefix = f"{state.stream.name}/" if prefix_streams else ""
-            metrics.update({f"{prefix}{k}": v for k, v in stream_metrics.items()})
-            self.frames += rollout.num_samples
-        self.updates += 1
-        return metrics
+        from igx.agents.together import update_together
+
+        return update_together([self])[0]
 
     def share_episode_lengths(self, collected) -> None:
         """ELF's switching horizon follows the episodes of the stream training its peer network."""
@@ -155,10 +151,7 @@ class Trainer:
         network = self.networks[state.stream.network]
         peer = self.networks.get(state.stream.peer)
         obs = {k: flat(v) for k, v in rollout.obs.items()}
-        records = {name: flat(t) for name, t in (
-            ("actions", rollout.actions), ("expert", rollout.expert), ("old_log_prob", rollout.log_probs),
-            ("old_values", rollout.values), ("advantages", advantages), ("returns", returns),
-            ("controlled", rollout.controlled))}
+        records = {name: flat(t) for name, t in minibatch_records(rollout, advantages, returns).items()}
         losses = state.stream.losses
         coefficients = {t.name: float(self.config[t.coef]) for t in losses}
         sums = {t.name: 0.0 for t in losses}
@@ -219,6 +212,13 @@ class Trainer:
         self.eval_env.load_state_dict(decode(state["eval_env"]))
         self.generator.set_state(state["generator"])
         self.eval_generator.set_state(state["eval_generator"])
+
+
+def minibatch_records(rollout: Rollout, advantages: torch.Tensor, returns: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The (T, N) records a loss term reads besides the network's outputs, by MinibatchView field."""
+    return {"actions": rollout.actions, "expert": rollout.expert, "old_log_prob": rollout.log_probs,
+            "old_values": rollout.values, "advantages": advantages, "returns": returns,
+            "controlled": rollout.controlled}
 
 
 def close_env(env) -> None:

@@ -50,12 +50,13 @@ WEIGHTS: dict[str, Callable[[MinibatchView, dict], Weight]] = {
 
 
 def reduce(values: torch.Tensor, weight: Weight | None) -> torch.Tensor:
+    """Over the last axis: (B,) -> a scalar, or stacked seeds (S, B) -> one value per seed."""
     if weight is None:
-        return values.mean()
+        return values.mean(dim=-1)
     w, is_mask = weight
     if is_mask:
-        return (w * values).sum() / (w.sum() + MASK_EPS)
-    return (w * values).mean()
+        return (w * values).sum(dim=-1) / (w.sum(dim=-1) + MASK_EPS)
+    return (w * values).mean(dim=-1)
 
 
 def weighted_loss(terms: dict[str, torch.Tensor], coefficients: dict[str, float],

@@ -100,8 +100,12 @@ def library_sections(timer: SectionTimer) -> Iterator[None]:
     """Time backward passes and gradient clipping wherever they are called from."""
     import torch
 
+    from igx.agents import stacked
+
     timer.patch(torch.Tensor, "backward", "backward")
+    timer.patch(torch.autograd, "grad", "backward")  # the stacked path's backward
     timer.patch(torch.nn.utils, "clip_grad_norm_", "clip_grad_norm")
+    timer.patch(stacked, "clip_grad_norms", "clip_grad_norm")
     try:
         yield
     finally:
@@ -109,26 +113,28 @@ def library_sections(timer: SectionTimer) -> Iterator[None]:
 
 
 def instrument_igx(timer: SectionTimer, trainer) -> None:
-    """Wrap one Trainer's update pieces (its instances; the loss-term table of this process)."""
-    from igx.agents import rollout, terms, trainer as trainer_module, weights
+    """Wrap one Trainer's update pieces (its instances; the group functions and loss-term table
+    of this process)."""
+    from igx.agents import rollout, stacked, terms, together, weights
 
     timer.patch(trainer, "update", "update")
     timer.patch(trainer, "advantages", "advantages")
-    timer.patch(trainer, "optimise", "optimise")
+    timer.patch(trainer, "optimise", "optimise")  # recurrent networks
+    timer.patch(together, "optimise_stacked", "optimise")
+    timer.patch(together, "collect_together", "collect")
+    timer.patch(together.GroupAnswer, "__call__", "forward")
     for network in trainer.networks.values():
         timer.patch(network, "forward", "forward")
         timer.patch(network, "outputs", "forward")
     for state in trainer.streams:
         collector = state.collector
-        timer.patch(collector, "collect", "collect")
         timer.patch(collector.env, "step", "env_step")
         timer.patch(collector.policy, "act", "act")
         timer.patch(collector, "track_episodes", "track_episodes")
-        timer.patch(state.optimizer, "step", "adam_step")
-        timer.patch(state.optimizer, "zero_grad", "zero_grad")
-    timer.patch(rollout, "log_prob", "log_prob")
+    timer.patch(stacked.StackedAdam, "step", "adam_step")
+    timer.patch(rollout, "pick", "log_prob")
     timer.patch(rollout, "to_tensors", "to_tensors")
-    timer.patch(trainer_module, "weighted_loss", "weighted_loss")
+    timer.patch(together, "weighted_loss", "weighted_loss")
     timer.patch_table(terms.LOSS_TERMS, "loss_terms")
     timer.patch_table(weights.WEIGHTS, "loss_weights")
 

@@ -60,7 +60,22 @@ def sb3_profile(**params) -> dict:
     return profile_sb3_training(**params)
 
 
+def vizdoom_env_steps(env_id: str, n: int, seconds: float) -> dict:
+    """ViZDoom engines stepped from one process pinned to one core (the engines with it)."""
+    from environments.vizdoom.bench import steps_per_second
+
+    return {"env_id": env_id, "n": n, "steps_per_s_per_core": steps_per_second(env_id, n, seconds, pinned=True)}
+
+
+def vizdoom_training(**params) -> dict:
+    from igx.bench.training import measure_igx_training
+
+    return measure_igx_training(**params)
+
+
 MEASUREMENTS: dict[str, Callable[..., dict]] = {
+    "vizdoom_env_steps": vizdoom_env_steps,
+    "vizdoom_training": vizdoom_training,
     "env_steps": measure_env_steps,
     "igx_training": igx_training,
     "igx_profile": igx_profile,

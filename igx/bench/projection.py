@@ -38,8 +38,35 @@ def algorithm_speeds(measured: dict[str, float], figure2: list[str]) -> dict[str
     return speeds
 
 
-def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_factor: float) -> dict:
-    """Projected wall hours of the grid, without evaluations and with the paper's schedule."""
+def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_factor: float,
+               best: tuple[str, float] | None = None) -> dict:
+    """Projected wall hours of the grid, without evaluations and with the paper's schedule: one
+    run a worker in fp32, the 10-seed groups in fp32 (`grouped_factor`: their measured speed over
+    one run's), and `best` = (mode, factor), the fastest mode measured."""
+    train, eval_untrained, eval_bound = grid_seconds(speeds, evaluation)
+
+    def hours(seconds: float) -> float:
+        return seconds / jobs / SECONDS_PER_HOUR
+
+    figures = {
+        "without_eval": hours(train),
+        "with_eval_untrained_policy": hours(train + eval_untrained),
+        "with_eval_time_limit_bound": hours(train + eval_bound),
+        f"batch_seeds_{SEEDS}_without_eval": hours(train / grouped_factor),
+        f"batch_seeds_{SEEDS}_with_eval_time_limit_bound": hours(train / grouped_factor + eval_bound),
+    }
+    mode, factor = best or (f"fp32, --batch-seeds {SEEDS}", grouped_factor)
+    figures.update({
+        "best_mode": mode,
+        "best_without_eval": hours(train / factor),
+        "best_with_eval_untrained_policy": hours(train / factor + eval_untrained),
+        "best_with_eval_time_limit_bound": hours(train / factor + eval_bound),
+    })
+    return figures
+
+
+def grid_seconds(speeds: dict[str, dict], evaluation: dict) -> tuple[float, float, float]:
+    """One worker's seconds for the whole grid: training, and evaluation two ways (see facts)."""
     from environments.minigrid.maps import MAPS
     from igx.agents.config import TRAINING_DEFAULTS
 
@@ -48,22 +75,11 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
     runs_per_map = SEEDS * len(speeds)
     train_seconds_per_map = sum(SEEDS * frames / s["fps"] for s in speeds.values())
     reference_steps = evaluation["max_steps"]
-    untrained_eval = evaluation["untrained_policy_s"]
     eval_bound_per_map = [evaluation["time_limit_bound_s"] * spec.max_steps / reference_steps for spec in MAPS.values()]
     train = len(MAPS) * train_seconds_per_map
-    eval_untrained = len(MAPS) * runs_per_map * evaluations_per_run * untrained_eval
+    eval_untrained = len(MAPS) * runs_per_map * evaluations_per_run * evaluation["untrained_policy_s"]
     eval_bound = sum(runs_per_map * evaluations_per_run * seconds for seconds in eval_bound_per_map)
-
-    def hours(seconds: float) -> float:
-        return seconds / jobs / SECONDS_PER_HOUR
-
-    return {
-        "without_eval": hours(train),
-        "with_eval_untrained_policy": hours(train + eval_untrained),
-        "with_eval_time_limit_bound": hours(train + eval_bound),
-        f"batch_seeds_{SEEDS}_without_eval": hours(train / grouped_factor),
-        f"batch_seeds_{SEEDS}_with_eval_time_limit_bound": hours(train / grouped_factor + eval_bound),
-    }
+    return train, eval_untrained, eval_bound
 
 
 def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
@@ -81,7 +97,8 @@ def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
             "evaluation: 'untrained_policy' is the measured cost with the initial network (short episodes), "
             "'time_limit_bound' every episode running to the map's time limit (the costliest possible); "
             "a trained policy lies between",
-            f"batch_seeds_{SEEDS}: training time scaled by the measured lockstep speed of {SEEDS} PPO seeds "
-            "in one process relative to one run",
+            f"batch_seeds_{SEEDS} and best: training time scaled by the measured speed of {SEEDS} PPO seeds "
+            "trained together in one process (best: the fastest precision measured) relative to one fp32 run, "
+            "for every algorithm alike",
         ],
     }

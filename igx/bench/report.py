@@ -32,7 +32,7 @@ def env_section(env_steps: dict) -> list[str]:
 def training_section(summary: dict) -> list[str]:
     ppo, elf = summary["ppo"], summary["elf"]
     grouped = summary[next(k for k in summary if k.startswith("ppo_grouped_"))]
-    grouped_title = f"PPO, igx, {grouped['seeds']} seeds in lockstep (aggregate)"
+    grouped_title = f"PPO, igx, {grouped['seeds']} seeds together (aggregate)"
     rows = [
         ("PPO, igx, one run", ppo["igx_fps"], f"{ppo['ratio_vs_sb3']:.2f}x SB3", ppo["igx_fps_cpu_time"],
          f"{ppo['ratio_vs_sb3_cpu_time']:.2f}x"),
@@ -43,14 +43,29 @@ def training_section(summary: dict) -> list[str]:
         ("ELF, igx, one run", elf["igx_fps"], f"{elf['ratio_vs_sb3_ppo']:.2f}x SB3 PPO", elf["igx_fps_cpu_time"],
          f"{elf['ratio_vs_sb3_ppo_cpu_time']:.2f}x"),
     ]
-    lines = ["", "Training frames/s on late_explore, the paper's network and PPO hyperparameters, fp32",
+    lines = ["", "Training frames/s on late_explore, the paper's network and PPO hyperparameters (fp32 unless marked)",
              f"  {'':<46} {'frames/s':>9}  {'ratio':<26} {'per CPU-s':>9}  ratio"]
+    rows += bf16_rows(summary)
     lines += [f"  {title:<46} {wall:>9,.0f}  {ratio:<26} {cpu:>9,.0f}  {cpu_ratio}"
               for title, wall, ratio, cpu, cpu_ratio in rows]
     lines += [f"  {grouped['igx_fps_per_seed']:,.0f} frames/s per seed in the group; {elf['reference']}",
               "  (per CPU-s: frames per second of the measuring process's CPU time, less disturbed by other "
               "processes on a shared machine)"]
     return lines
+
+
+def bf16_rows(summary: dict) -> list[tuple]:
+    one = summary.get("ppo_bf16")
+    grouped = next((v for k, v in summary.items() if k.startswith("ppo_grouped_") and k.endswith("_bf16")), None)
+    if one is None or grouped is None:
+        return []
+    return [
+        ("PPO, igx, one run, bf16", one["igx_fps"], f"{one['ratio_vs_sb3']:.2f}x SB3, {one['ratio_vs_igx_fp32']:.2f}x fp32",
+         one["igx_fps_cpu_time"], f"{one['ratio_vs_sb3_cpu_time']:.2f}x"),
+        (f"PPO, igx, {grouped['seeds']} seeds together, bf16", grouped["igx_fps"],
+         f"{grouped['ratio_vs_sb3']:.2f}x SB3, {grouped['ratio_vs_igx_grouped_fp32']:.2f}x fp32",
+         grouped["igx_fps_cpu_time"], f"{grouped['ratio_vs_sb3_cpu_time']:.2f}x"),
+    ]
 
 
 def shares_section(shares: dict) -> list[str]:
@@ -101,6 +116,9 @@ def projection_section(summary: dict) -> list[str]:
     seeds = facts["seeds"]
     lines.append(f"  with --batch-seeds {seeds}: {hours[f'batch_seeds_{seeds}_without_eval']:.1f} h without evaluation, "
                  f"{hours[f'batch_seeds_{seeds}_with_eval_time_limit_bound']:.1f} h with it (time-limit bound)")
+    lines.append(f"  best mode measured ({hours['best_mode']}): {hours['best_without_eval']:.1f} h without evaluation, "
+                 f"{hours['best_with_eval_untrained_policy']:.1f} h to {hours['best_with_eval_time_limit_bound']:.1f} h "
+                 "with it")
     lines += [f"  assumes {a}" for a in facts["assumptions"]]
     return lines
 
@@ -108,7 +126,7 @@ def projection_section(summary: dict) -> list[str]:
 def footer(summary: dict) -> list[str]:
     versions, threads = summary["versions"], summary["threads"]
     return [
-        "", f"Precision: {summary['precision']['measured']} measured. {summary['precision']['bf16']}.",
+        "", f"Precision: {', '.join(summary['precision']['measured'])} measured; {summary['precision']['bf16']}.",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in versions.items() if k not in ("platform", "cpu")),
         f"Machine: {versions['cpu']}, {threads['usable_cores']} usable cores; {versions['platform']}",
         f"Threads: torch {threads['torch_threads_per_measurement']}, interop "
@@ -124,4 +142,23 @@ def render(summary: dict) -> str:
              *breakdown_section(shares["ppo_igx"], "Inside one igx PPO update", "update/collect/env_step"),
              *breakdown_section(shares["ppo_sb3"], "Inside one SB3 PPO iteration", "collect/env_step"),
              *memory_section(summary["peak_rss_mb"], summary["measurement_wall_s"]), *projection_section(summary), *footer(summary)]
+    return "\n".join(lines) + "\n"
+
+
+def render_vizdoom(summary: dict) -> str:
+    doom, versions = summary["vizdoom"], summary["versions"]
+    each = ", ".join(f"{f:,.1f}" for f in doom["elf_workers_fps_each"])
+    lines = [
+        f"igx bench --vizdoom: {doom['env_id']}, each measurement in processes pinned to one core "
+        "(the engines with them), one torch thread",
+        f"  env steps/s per core, {doom['env_engines']} engines:  {doom['env_steps_per_s_per_core']:,.0f}",
+        f"  ELF training, one worker:               {doom['elf_one_worker_fps']:,.1f} frames/s "
+        f"(one update = {doom['elf_frames_per_update']:,} frames; a 2^21-frame run: {doom['hours_per_run_one_worker']:,.1f} h)",
+        f"  ELF training, {doom['elf_workers']} workers side by side:   {doom['elf_workers_fps_total']:,.1f} frames/s "
+        f"in all ({each} each, cores {doom['elf_workers_cores']})",
+        f"  peak RSS: {doom['peak_rss_mb']['one_worker']:.0f} MiB one worker; "
+        f"{', '.join(f'{mb:.0f}' for mb in doom['peak_rss_mb']['side_by_side'])} MiB side by side",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in versions.items() if k not in ("platform", "cpu")),
+        f"Machine: {versions['cpu']}; {versions['platform']}",
+    ]
     return "\n".join(lines) + "\n"

@@ -29,6 +29,7 @@ class BenchOptions:
     burn_in: int  # untimed training updates before the timed windows
     core: int
     all_algorithms: bool  # measure every Figure-2 algorithm for the projection (else PPO and ELF stand in)
+    bf16: bool = False  # also measure PPO with --precision bf16 (one run, and the 10-seed group)
 
     @property
     def env_seconds(self) -> float:
@@ -48,15 +49,17 @@ def usable_cores() -> list[int]:
 
 
 def make_options(quick: bool, repeats: int | None, seconds: float | None, burn_in: int | None,
-                 core: int | None) -> BenchOptions:
+                 core: int | None, bf16: bool = False) -> BenchOptions:
     defaults = QUICK if quick else FULL
     return BenchOptions(quick=quick, repeats=repeats or defaults["repeats"], seconds=seconds or defaults["seconds"],
                         burn_in=defaults["burn_in"] if burn_in is None else burn_in,
-                        core=usable_cores()[-1] if core is None else core, all_algorithms=not quick)
+                        core=usable_cores()[-1] if core is None else core, all_algorithms=not quick, bf16=bf16)
 
 
-def training(label: str, algo: str, seeds: int, options: BenchOptions, title: str) -> Measurement:
-    return Measurement(label, "igx_training", {"algo": algo, "seeds": seeds, **training_window(options)}, title)
+def training(label: str, algo: str, seeds: int, options: BenchOptions, title: str,
+             precision: str = "fp32") -> Measurement:
+    params = {"algo": algo, "seeds": seeds, "precision": precision, **training_window(options)}
+    return Measurement(label, "igx_training", params, title)
 
 
 def training_window(options: BenchOptions) -> dict:
@@ -83,7 +86,7 @@ def plan(options: BenchOptions) -> list[Measurement]:
                                                "repeats": options.repeats}, "env steps/s (igx vs SyncVectorEnv)"),
         training("ppo/igx", "ppo", 1, options, "PPO, igx, one run"),
         Measurement("ppo/sb3", "sb3_training", window, "PPO, Stable-Baselines3"),
-        training("ppo/igx_grouped", "ppo", GROUP_SEEDS, options, f"PPO, igx, {GROUP_SEEDS} seeds in lockstep"),
+        training("ppo/igx_grouped", "ppo", GROUP_SEEDS, options, f"PPO, igx, {GROUP_SEEDS} seeds together"),
         training("elf/igx", "elf", 1, options, "ELF, igx, one run"),
         Measurement("profile/ppo/igx", "igx_profile", {"algo": "ppo", **window},
                     "time shares, PPO, igx"),
@@ -93,6 +96,12 @@ def plan(options: BenchOptions) -> list[Measurement]:
                     "time shares, ELF, igx"),
         Measurement("evaluation", "igx_evaluation", {"repeats": options.repeats}, "one evaluation (512 episodes)"),
     ]
+    if options.bf16:
+        measurements += [
+            training("ppo/igx_bf16", "ppo", 1, options, "PPO, igx, one run, bf16", "bf16"),
+            training("ppo/igx_grouped_bf16", "ppo", GROUP_SEEDS, options,
+                     f"PPO, igx, {GROUP_SEEDS} seeds together, bf16", "bf16"),
+        ]
     measurements += [training(f"algo/{algo}", algo, 1, options, f"{algo}, igx, one run (projection)")
                      for algo in projection_algorithms(options)]
     return measurements
@@ -133,3 +142,47 @@ def run_all(options: BenchOptions, progress: Callable[[str], None] = lambda _: N
 
 def options_json(options: BenchOptions) -> dict:
     return {**asdict(options), "env_seconds": options.env_seconds}
+
+
+VIZDOOM_ENV = "monster_room_1"
+
+
+def vizdoom_plan(options: BenchOptions) -> list[Measurement]:
+    """ViZDoom's figures (issue: env steps/s per core; ELF training frames/s, one and two
+    workers). One ELF update is 4,096 frames of recurrent training, about a minute or two on a
+    CPU core, so a window is one update and there is no warm-up update."""
+    window = {"seconds": 0.0 if options.quick else options.seconds, "repeats": 1, "burn_in": 0,
+              "warm_up_update": False}
+    return [
+        Measurement("vizdoom/env_steps", "vizdoom_env_steps",
+                    {"env_id": VIZDOOM_ENV, "n": 16, "seconds": options.env_seconds * 2}, "ViZDoom env steps/s, 16 engines"),
+        Measurement("vizdoom/elf", "vizdoom_training", {"algo": "elf", "seeds": 1, "env_id": VIZDOOM_ENV, **window},
+                    "ELF on monster_room_1, one worker"),
+    ]
+
+
+def run_children_together(measurement: Measurement, cores: list[int], timeout: float = 1800.0) -> list[dict]:
+    """The same measurement in one child per core, all at once (workers side by side)."""
+    task = lambda core: json.dumps({"kind": measurement.kind, "params": measurement.params, "core": core})
+    children = [subprocess.Popen([sys.executable, "-m", "igx.bench.child", task(core)], env=child_environment(),
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for core in cores]
+    results = []
+    for child in children:
+        out, err = child.communicate(timeout=timeout)
+        if child.returncode != 0 or not out.strip():
+            raise ChildFailed(f"{measurement.label} failed (exit {child.returncode}):\n{err[-4000:]}")
+        results.append(json.loads(out.strip().splitlines()[-1]))
+    return results
+
+
+def run_vizdoom(options: BenchOptions, progress: Callable[[str], None] = lambda _: None) -> dict[str, dict]:
+    """ViZDoom's measurements: one worker pinned to the bench core, then one per usable core at once."""
+    env_steps, one = vizdoom_plan(options)
+    cores = usable_cores()[:2]
+    progress(f"[1/3] {env_steps.title}")
+    results = {env_steps.label: run_child(env_steps, options.core, timeout=1800.0)}
+    progress(f"[2/3] {one.title}")
+    results[one.label] = run_child(one, options.core, timeout=1800.0)
+    progress(f"[3/3] ELF on monster_room_1, {len(cores)} workers side by side (cores {cores})")
+    results["vizdoom/elf_workers"] = {"cores": cores, "workers": run_children_together(one, cores)}
+    return results

@@ -14,8 +14,6 @@ from igx.bench import projection
 from igx.bench.runner import GROUP_SEEDS, BenchOptions, options_json, usable_cores
 from igx.bench.timing import finite_ratio, median
 
-BF16_LINE = ("bf16: not available in this build (the trainer trains in fp32 only; "
-             "`--precision bf16` is not implemented), so no bf16 figure is reported")
 ELF_REFERENCE = "SB3 has no ELF: ELF's ratio is against SB3 PPO, the nearest reference point"
 PACKAGES = ("igx", "torch", "numpy", "gymnasium", "minigrid", "stable-baselines3")
 
@@ -54,6 +52,41 @@ def training_comparisons(results: dict[str, dict]) -> dict:
     }
 
 
+def bf16_comparisons(results: dict[str, dict]) -> dict:
+    """The bf16 figures, where they were measured (a CPU with bf16 matrix units)."""
+    if "ppo/igx_bf16" not in results:
+        return {}
+    one, grouped, sb3, fp32 = (results[k] for k in ("ppo/igx_bf16", "ppo/igx_grouped_bf16", "ppo/sb3", "ppo/igx"))
+    fp32_grouped = results["ppo/igx_grouped"]
+    return {
+        "ppo_bf16": {"igx_fps": fps(one), "sb3_fps": fps(sb3), "ratio_vs_sb3": finite_ratio(fps(one), fps(sb3)),
+                     "ratio_vs_igx_fp32": finite_ratio(fps(one), fps(fp32)), "igx_fps_cpu_time": cpu_fps(one),
+                     "ratio_vs_sb3_cpu_time": finite_ratio(cpu_fps(one), cpu_fps(sb3)), "samples": samples(igx=one)},
+        f"ppo_grouped_{GROUP_SEEDS}_bf16": {
+            "seeds": GROUP_SEEDS, "igx_fps": fps(grouped), "igx_fps_per_seed": fps(grouped) / GROUP_SEEDS,
+            "sb3_fps": fps(sb3), "ratio_vs_sb3": finite_ratio(fps(grouped), fps(sb3)),
+            "ratio_vs_igx_one_run_fp32": finite_ratio(fps(grouped), fps(fp32)),
+            "ratio_vs_igx_grouped_fp32": finite_ratio(fps(grouped), fps(fp32_grouped)),
+            "igx_fps_cpu_time": cpu_fps(grouped), "ratio_vs_sb3_cpu_time": finite_ratio(cpu_fps(grouped), cpu_fps(sb3)),
+            "samples": samples(igx=grouped),
+        },
+    }
+
+
+def precision_summary(options: BenchOptions) -> dict:
+    from igx.cpu import BF16_FLAGS, bf16_units
+
+    units = bf16_units()
+    if options.bf16:
+        line = f"bf16 measured on this CPU's {', '.join(units)} units (igx run --precision bf16)"
+    elif units:
+        line = "bf16 not measured (--precision fp32 was asked)"
+    else:
+        line = (f"bf16 unavailable: this CPU has no bf16 matrix units ({' or '.join(BF16_FLAGS)}), "
+                "so only fp32 is reported")
+    return {"measured": ["fp32", "bf16"] if options.bf16 else ["fp32"], "bf16_units": units, "bf16": line}
+
+
 def time_shares(results: dict[str, dict]) -> dict:
     labels = {"ppo_igx": "profile/ppo/igx", "ppo_sb3": "profile/ppo/sb3", "elf_igx": "profile/elf/igx"}
     return {name: {k: v for k, v in results[label].items() if k not in ("process", "algo")}
@@ -80,9 +113,16 @@ def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int) ->
     from igx.agents.spec import figure2_ids
 
     speeds = projection.algorithm_speeds(measured_algorithm_speeds(results), figure2_ids())
-    grouped_factor = finite_ratio(fps(results["ppo/igx_grouped"]), fps(results["ppo/igx"]))
+    one_run = fps(results["ppo/igx"])
+    modes = {"fp32, one run a worker": 1.0,
+             f"fp32, --batch-seeds {GROUP_SEEDS}": finite_ratio(fps(results["ppo/igx_grouped"]), one_run)}
+    if "ppo/igx_grouped_bf16" in results:
+        modes["bf16, one run a worker"] = finite_ratio(fps(results["ppo/igx_bf16"]), one_run)
+        modes[f"bf16, --batch-seeds {GROUP_SEEDS}"] = finite_ratio(fps(results["ppo/igx_grouped_bf16"]), one_run)
+    best = max(modes.items(), key=lambda item: item[1])
+    grouped_factor = modes[f"fp32, --batch-seeds {GROUP_SEEDS}"]
     return {"algorithms_fps": speeds,
-            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor),
+            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor, best),
             "projection": projection.grid_facts(speeds, jobs)}
 
 
@@ -128,14 +168,40 @@ def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
     evaluation = evaluation_summary(results["evaluation"])
     return {
         **training_comparisons(results),
+        **bf16_comparisons(results),
         "env_steps": results["env_steps"]["by_n"],
         "time_shares": time_shares(results),
         "peak_rss_mb": {label: r["process"]["peak_rss_mb"] for label, r in results.items()},
         "measurement_wall_s": {label: r["process"]["wall_s"] for label, r in results.items()},
         "evaluation": evaluation,
         **projection_summary(results, evaluation, jobs=len(usable_cores())),
-        "precision": {"measured": "fp32", "bf16": BF16_LINE},
+        "precision": precision_summary(options),
         "versions": versions(),
         "threads": threads(options, results),
         "options": options_json(options),
     }
+
+
+def vizdoom_summary(results: dict[str, dict], options: BenchOptions) -> dict:
+    """`igx bench --vizdoom`: env steps/s per core and ELF's training frames/s, one and two workers."""
+    one, side_by_side = results["vizdoom/elf"], results["vizdoom/elf_workers"]
+    per_worker = [fps(worker) for worker in side_by_side["workers"]]
+    return {"vizdoom": {
+        "env_id": one["env_id"],
+        "env_steps_per_s_per_core": results["vizdoom/env_steps"]["steps_per_s_per_core"],
+        "env_engines": results["vizdoom/env_steps"]["n"],
+        "elf_frames_per_update": one["frames_per_update"],
+        "elf_one_worker_fps": fps(one),
+        "elf_workers": len(per_worker), "elf_workers_cores": side_by_side["cores"],
+        "elf_workers_fps_each": per_worker, "elf_workers_fps_total": sum(per_worker),
+        "hours_per_run_one_worker": one_run_hours(one),
+        "peak_rss_mb": {"one_worker": one["process"]["peak_rss_mb"],
+                        "side_by_side": [w["process"]["peak_rss_mb"] for w in side_by_side["workers"]]},
+    }, "versions": versions(), "threads": threads(options, {k: v for k, v in results.items() if "process" in v}),
+        "options": options_json(options)}
+
+
+def one_run_hours(result: dict) -> float:
+    from igx.agents.config import FAMILY_DEFAULTS
+
+    return float(FAMILY_DEFAULTS["vizdoom"]["frames"]) / fps(result) / 3600.0

@@ -1,8 +1,8 @@
 """igx's side of the benchmark: training frames/s, where an update's time goes, evaluation cost.
 
 Trainers are built exactly as a worker builds them (`Trainer(resolved config, seed)`, the paper's
-defaults) and stepped with `update()`. A group of seeds is stepped in lockstep, one update of each
-member in turn, as `igx.agents.loop.train_cohort` does; the loop's metric sink, evaluations and
+defaults) and stepped with `update_together`, as `igx.agents.loop.train_cohort` steps a worker's
+batch (a group of seeds: one stacked pass for all); the loop's metric sink, evaluations and
 checkpoints are left out here (evaluation is timed on its own, for the projection).
 
 Speed depends on how far training has gone, so timed windows follow a burn-in of updates (the
@@ -32,41 +32,45 @@ def paper_config(algo: str, env_id: str = BENCH_ENV) -> dict:
     return resolve(algo, env_id, environments.get_env_info(env_id).family, {}).config
 
 
-def build_trainers(algo: str, seeds: int) -> list:
+def build_trainers(algo: str, seeds: int, precision: str = "fp32", env_id: str = BENCH_ENV) -> list:
     from igx.agents.trainer import Trainer
 
-    config = paper_config(algo)
+    config = {**paper_config(algo, env_id), "precision": precision}
     return [Trainer(config, seed) for seed in range(seeds)]
 
 
 def lockstep_update(trainers: list) -> int:
-    """One update of every trainer in turn (train_cohort's order); the frames they consumed."""
+    """One update of the group, as a worker's `train_cohort` takes it; the frames consumed."""
+    from igx.agents.together import update_together
+
     before = sum(t.frames for t in trainers)
-    for trainer in trainers:
-        trainer.update()
+    update_together(trainers)
     return sum(t.frames for t in trainers) - before
 
 
-def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, burn_in: int) -> dict:
-    """Aggregate frames/s of `seeds` trainers of `algo` (1: one run) in lockstep, one process,
-    after `burn_in` lockstep updates."""
-    trainers = build_trainers(algo, seeds)
+def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, burn_in: int,
+                         precision: str = "fp32", env_id: str = BENCH_ENV, warm_up_update: bool = True) -> dict:
+    """Aggregate frames/s of `seeds` trainers of `algo` (1: one run) trained together in one
+    process, after `burn_in` updates (or one warm-up update; none where an update takes minutes)."""
+    trainers = build_trainers(algo, seeds, precision, env_id)
 
     def warm_up() -> None:
         if burn_in:
             run_steps(lambda: lockstep_update(trainers), burn_in)
-        else:  # one member's update warms what the process shares (lazy imports, allocator)
-            lockstep_update(trainers[:1])
+        elif warm_up_update:  # one update warms what the process shares (lazy imports, allocator)
+            lockstep_update(trainers)
 
     windows = timed_windows(lambda: lockstep_update(trainers), seconds, repeats, warm_up=warm_up)
     frames_per_update = trainers[0].frames // max(trainers[0].updates, 1)
-    return {"algo": algo, "seeds": seeds, "fps": windows, "frames_per_update": frames_per_update,
-            "burn_in_updates": burn_in}
+    for trainer in trainers:
+        trainer.close()  # ViZDoom engines are child processes
+    return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "fps": windows,
+            "frames_per_update": frames_per_update, "burn_in_updates": burn_in}
 
 
-def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int) -> dict:
+def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int, precision: str = "fp32") -> dict:
     """Time shares of one run's updates, and ms per update of every instrumented section."""
-    trainer = build_trainers(algo, 1)[0]
+    trainer = build_trainers(algo, 1, precision)[0]
     run_steps(trainer.update, max(burn_in, 1))  # untimed: burn-in, or at least a warm-up
     timer = SectionTimer()
     instrument_igx(timer, trainer)

@@ -17,15 +17,29 @@ from igx.cli import output
 from igx.errors import ConfigError
 
 
-class Precision(str, Enum):
+class BenchPrecision(str, Enum):
+    auto = "auto"
     fp32 = "fp32"
     bf16 = "bf16"
 
 
-def check_arguments(precision: Precision, repeats: Optional[int], seconds: Optional[float], burn_in: Optional[int],
-                    core: Optional[int]) -> None:
-    if precision is Precision.bf16:
-        raise ConfigError("--precision bf16 is not available in this build: the trainer trains in fp32 only")
+def measures_bf16(precision: BenchPrecision) -> bool:
+    """auto: bf16 too where the CPU has bf16 matrix units; bf16: required (else a usage error)."""
+    from igx.cpu import BF16_FLAGS, bf16_units
+
+    if precision is BenchPrecision.fp32:
+        return False
+    if not bf16_units():
+        if precision is BenchPrecision.bf16:
+            raise ConfigError(f"--precision bf16 is unavailable: this CPU has no bf16 matrix units "
+                              f"({' or '.join(BF16_FLAGS)}); use --precision fp32 or auto")
+        return False
+    return True
+
+
+def check_arguments(precision: BenchPrecision, repeats: Optional[int], seconds: Optional[float],
+                    burn_in: Optional[int], core: Optional[int]) -> None:
+    measures_bf16(precision)
     if repeats is not None and repeats < 1:
         raise ConfigError(f"--repeats must be at least 1, got {repeats}")
     if seconds is not None and not seconds > 0:
@@ -49,17 +63,39 @@ def bench_command(
     seconds: Optional[float] = typer.Option(None, "--seconds", help="Length of one timed window in seconds (default 2; --quick 0.5)."),
     burn_in: Optional[int] = typer.Option(None, "--burn-in", help="Untimed training updates before timing (default 32, where Adam's state has reached its steady, slower regime; --quick 0)."),
     core: Optional[int] = typer.Option(None, "--core", help="Core every measuring process is pinned to (default: the last usable one)."),
-    precision: Precision = typer.Option(Precision.fp32, "--precision", help="Training precision; only fp32 exists in this build."),
+    vizdoom: bool = typer.Option(False, "--vizdoom", help="ViZDoom only: env steps/s per core and ELF training frames/s on monster_room_1, one worker and one per core side by side (several minutes: one ELF update is 4,096 recurrent frames)."),
+    precision: BenchPrecision = typer.Option(
+        BenchPrecision.auto, "--precision",
+        help="auto: fp32, and bf16 too where the CPU has bf16 matrix units (AMX, AVX-512 BF16); fp32: fp32 only; "
+             "bf16: require the bf16 figures (exit 2 without such units). fp32 is always measured."),
 ) -> None:
-    """Env steps/s and training frames/s of igx against SB3 PPO, time shares, memory, Figure-2 hours."""
+    """Env steps/s and training frames/s of igx against SB3 PPO, time shares, memory, Figure-2 hours
+    (--vizdoom: ViZDoom's env steps/s per core and ELF's training frames/s, one and two workers)."""
     check_arguments(precision, repeats, seconds, burn_in, core)
     from igx.bench.report import render
     from igx.bench.runner import make_options, run_all
     from igx.bench.summary import summarise
 
-    options = make_options(quick, repeats, seconds, burn_in, core)
+    if vizdoom:
+        bench_vizdoom(quick, repeats, seconds, core, as_json)
+        return
+    options = make_options(quick, repeats, seconds, burn_in, core, bf16=measures_bf16(precision))
     summary = summarise(run_all(options, progress=output.notice), options)
     if as_json:
         output.print_json(summary)
     else:
         sys.stdout.write(render(summary))
+
+
+def bench_vizdoom(quick: bool, repeats: Optional[int], seconds: Optional[float], core: Optional[int],
+                  as_json: bool) -> None:
+    from igx.bench.report import render_vizdoom
+    from igx.bench.runner import make_options, run_vizdoom
+    from igx.bench.summary import vizdoom_summary
+
+    options = make_options(quick, repeats, seconds, 0, core)
+    summary = vizdoom_summary(run_vizdoom(options, progress=output.notice), options)
+    if as_json:
+        output.print_json(summary)
+    else:
+        sys.stdout.write(render_vizdoom(summary))

@@ -30,14 +30,30 @@ def open_registry():
     return Registry()
 
 
-def build_overrides(frames, eval_every, eval_episodes, sets: list[str]) -> dict:
+class Precision(str, Enum):
+    fp32 = "fp32"
+    bf16 = "bf16"
+
+
+def build_overrides(frames, eval_every, eval_episodes, sets: list[str], precision: Precision | None = None) -> dict:
     from igx.agents.config import parse_overrides
 
     overrides: dict = parse_overrides(sets or [])
-    for key, value in (("frames", frames), ("eval_every", eval_every), ("eval_episodes", eval_episodes)):
+    for key, value in (("frames", frames), ("eval_every", eval_every), ("eval_episodes", eval_episodes),
+                       ("precision", precision.value if precision is not None else None)):
         if value is not None:
             overrides[key] = value
+    if overrides.get("precision") == "bf16":
+        warn_without_bf16_units()
     return overrides
+
+
+def warn_without_bf16_units() -> None:
+    from igx.cpu import BF16_FLAGS, bf16_units
+
+    if not bf16_units():
+        output.notice(f"this CPU has no bf16 matrix units ({' or '.join(BF16_FLAGS)}): bf16 training works, "
+                      "emulated, and is slower than fp32 here")
 
 
 def plan_seeds(registry, runs) -> tuple[list[str], list[str]]:
@@ -67,6 +83,10 @@ class ExecutorKind(str, Enum):
 
 EXECUTOR_OPTION = typer.Option(ExecutorKind.local, "--executor", help="Where workers run: local processes, or one Ray task per batch on a Ray cluster (pip install 'igx\\[ray]').")
 RAY_ADDRESS_OPTION = typer.Option(None, "--ray-address", help="Ray cluster for --executor ray (auto, HOST:6379, ray://...); default $RAY_ADDRESS, else a local Ray started for this command.")
+BATCH_SEEDS_OPTION = typer.Option(
+    None, "--batch-seeds",
+    help="Seeds of one group a worker trains together, in one stacked pass (results do not change). "
+         "Default: 10 for Minigrid and the graph examples, 1 for ViZDoom; fewer when --jobs would idle.")
 CPUS_PER_RUN_OPTION = typer.Option(None, "--cpus-per-run", help="CPUs Ray reserves for each worker task (one batch of --batch-seeds runs); default 1.")
 GPUS_PER_RUN_OPTION = typer.Option(None, "--gpus-per-run", help="GPUs Ray reserves for each worker task; default 0.")
 STORAGE_OPTION = typer.Option(None, "--storage", help="Directory for checkpoints and run logs (default $IGX_STORAGE, else $IGX_HOME/runs); with Ray, a path every node sees.")
@@ -98,30 +118,44 @@ class Placement:
             import_ray()  # says what to install before anything is queued
 
 
-def make_executor(placement: Placement, jobs: int, batch_seeds: int, threads: int):
+def make_executor(placement: Placement, jobs: int, batch_seeds: int, threads: int, auto_batch: bool = False):
     if placement.executor == ExecutorKind.ray:  # --jobs does not apply: the cluster's free CPUs decide
         from igx.runs.ray_executor import RayExecutor
 
         return RayExecutor(address=placement.ray_address, batch_seeds=batch_seeds, threads_per_run=threads,
-                           cpus_per_run=placement.cpus_per_run or 1.0, gpus_per_run=placement.gpus_per_run or 0.0,
-                           notify=output.notice)
+                           auto_batch=auto_batch, cpus_per_run=placement.cpus_per_run or 1.0,
+                           gpus_per_run=placement.gpus_per_run or 0.0, notify=output.notice)
     from igx.runs.executor import LocalExecutor
 
-    return LocalExecutor(jobs=jobs, batch_seeds=batch_seeds, threads_per_run=threads)
+    return LocalExecutor(jobs=jobs, batch_seeds=batch_seeds, threads_per_run=threads, auto_batch=auto_batch)
 
 
-def execute(registry, run_ids: list[str], jobs: int, batch_seeds: int, threads: int,
+def batch_size(batch_seeds: int | None, runs: int, jobs: int, placement: Placement) -> int:
+    """decisions.md: the default batch is what igx bench showed fastest (10 seeds), and a sweep with
+    fewer batches than --jobs is split so that every local job has work."""
+    from igx.agents.config import DEFAULT_BATCH_SEEDS
+
+    size = DEFAULT_BATCH_SEEDS if batch_seeds is None else batch_seeds
+    if placement.executor == ExecutorKind.ray:
+        return size
+    return max(1, min(size, -(-runs // jobs)))
+
+
+def execute(registry, run_ids: list[str], jobs: int, batch_seeds: int | None, threads: int,
             placement: Placement = Placement()) -> int:
-    """Start workers for `run_ids`, show the live display, return the command's exit code."""
+    """Start workers for `run_ids`, show the live display, return the command's exit code.
+    `batch_seeds` None: igx's default batch (ViZDoom: one seed a worker)."""
     from igx.cli.live import watch
     from igx.runs import paths, storage
 
     if not run_ids:
         return exit_code_for(registry, [])
+    auto_batch = batch_seeds is None
+    batch_seeds = batch_size(batch_seeds, len(run_ids), jobs, placement)
     root = storage.resolve(placement.storage)
     storage.check_checkpoints_reachable(registry, run_ids, root)
     with storage.storage_for_command(root):  # workers inherit it as IGX_STORAGE
-        executor = make_executor(placement, jobs, batch_seeds, threads)
+        executor = make_executor(placement, jobs, batch_seeds, threads, auto_batch)
         executor.start(run_ids, registry.url, paths.igx_home())
         stopped_by = watch(registry, executor, run_ids)
     mark_orphans(registry, run_ids)
@@ -172,12 +206,12 @@ def last_line(text: str | None) -> str:
     return lines[-1].strip() if lines else "unknown error"
 
 
-def check_counts(seeds: int, jobs: int | None, batch_seeds: int, threads: int) -> None:
+def check_counts(seeds: int, jobs: int | None, batch_seeds: int | None, threads: int) -> None:
     if seeds < 1:
         raise ConfigError(f"--seeds must be at least 1, got {seeds}")
     if jobs is not None and jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
-    if batch_seeds < 1:
+    if batch_seeds is not None and batch_seeds < 1:
         raise ConfigError(f"--batch-seeds must be at least 1, got {batch_seeds}")
     if threads < 1:
         raise ConfigError(f"--threads-per-run must be at least 1, got {threads}")
@@ -194,8 +228,12 @@ def run_command(
     eval_every: Optional[int] = typer.Option(None, "--eval-every", help="Evaluate every N frames (default 8192)."),
     eval_episodes: Optional[int] = typer.Option(None, "--eval-episodes", help="Episodes per evaluation (default 512)."),
     sets: Optional[list[str]] = typer.Option(None, "--set", help="Override any configuration key: --set lr=5e-4 (repeatable)."),
+    precision: Optional[Precision] = typer.Option(
+        None, "--precision",
+        help="fp32 (default: the paper's numerics) or bf16: bf16 matrix products in the updates (AMX), "
+             "fused Adam; faster, not bit-faithful, its own group."),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores)."),
-    batch_seeds: int = typer.Option(1, "--batch-seeds", help="Seeds of one group a worker trains together."),
+    batch_seeds: Optional[int] = BATCH_SEEDS_OPTION,
     threads_per_run: int = typer.Option(1, "--threads-per-run", help="torch threads per worker process."),
     executor: ExecutorKind = EXECUTOR_OPTION,
     ray_address: Optional[str] = RAY_ADDRESS_OPTION,
@@ -209,7 +247,7 @@ def run_command(
     check_counts(seeds, jobs, batch_seeds, threads_per_run)
     placement = Placement(executor, ray_address, cpus_per_run, gpus_per_run, storage)
     targets = targets_for(algo, env, figure, minigrid, vizdoom)
-    overrides = build_overrides(frames, eval_every, eval_episodes, sets)
+    overrides = build_overrides(frames, eval_every, eval_episodes, sets, precision)
     resolved = [(target, resolve_target(target, overrides)) for target in targets]  # all checked before any write
     registry = open_registry()
     to_train: list[str] = []
@@ -246,7 +284,7 @@ def enqueue(registry, target, resolved, seeds: int) -> list[str]:
 def resume_command(
     ids: Optional[list[str]] = typer.Argument(None, help="Run ids (or unique prefixes); default: every interrupted, failed or lost run."),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores)."),
-    batch_seeds: int = typer.Option(1, "--batch-seeds", help="Seeds of one group a worker trains together."),
+    batch_seeds: Optional[int] = BATCH_SEEDS_OPTION,
     threads_per_run: int = typer.Option(1, "--threads-per-run", help="torch threads per worker process."),
     executor: ExecutorKind = EXECUTOR_OPTION,
     ray_address: Optional[str] = RAY_ADDRESS_OPTION,

@@ -23,6 +23,7 @@ class LocalExecutor:
     jobs: int
     batch_seeds: int = 1
     threads_per_run: int = 1
+    auto_batch: bool = False  # batch_seeds is igx's default: workers lower it for ViZDoom
     log_dir: Path | None = None
     processes: list[subprocess.Popen] = field(default_factory=list)
 
@@ -45,6 +46,7 @@ class LocalExecutor:
             log = open(log_dir / f"{stamp}-{os.getpid()}-{index}.log", "ab")
             command = [sys.executable, "-m", "igx.runs.worker", "--ids", ",".join(run_ids),
                        "--batch-seeds", str(self.batch_seeds), "--threads", str(self.threads_per_run)]
+            command += ["--auto-batch"] if self.auto_batch else []
             self.processes.append(subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT,
                                                    stdin=subprocess.DEVNULL))
             log.close()

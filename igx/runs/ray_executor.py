@@ -69,12 +69,22 @@ def _close_run_log(run_id: str) -> None:
         handler.close()
 
 
-def batches_of(registry, run_ids: list[str], batch_seeds: int) -> list[list[str]]:
-    """Runs cut into batches of up to `batch_seeds` runs of one group, in the given order."""
+def batches_of(registry, run_ids: list[str], batch_seeds: int, auto_batch: bool = False) -> list[list[str]]:
+    """Runs cut into batches of up to `batch_seeds` runs of one group, in the given order
+    (`auto_batch`: the default size, lowered per environment family as local workers do)."""
+    from igx.agents.config import default_batch_for_env
+
     by_group: dict[str, list[str]] = {}
+    envs: dict[str, str] = {}
     for run_id in run_ids:
-        by_group.setdefault(registry.get(run_id).group, []).append(run_id)
-    return [ids[i : i + batch_seeds] for ids in by_group.values() for i in range(0, len(ids), batch_seeds)]
+        run = registry.get(run_id)
+        by_group.setdefault(run.group, []).append(run_id)
+        envs[run.group] = run.env
+    batches = []
+    for group, ids in by_group.items():
+        size = min(batch_seeds, default_batch_for_env(envs[group])) if auto_batch else batch_seeds
+        batches += [ids[i : i + size] for i in range(0, len(ids), size)]
+    return batches
 
 
 def alive_nodes(ray) -> list[dict]:
@@ -90,6 +100,7 @@ class RayExecutor:
     address: str | None = None  # None: Ray's own RAY_ADDRESS, else a local Ray for this command
     batch_seeds: int = 1
     threads_per_run: int = 1
+    auto_batch: bool = False  # batch_seeds is igx's default: lowered per environment family
     cpus_per_run: float = 1.0
     gpus_per_run: float = 0.0
     notify: Callable[[str], None] = _to_stderr  # one-line notices for the person at the terminal
@@ -115,7 +126,9 @@ class RayExecutor:
             self.registry = Registry(database_url)
             task = ray.remote(run_batch)
             env = self.task_environment(database_url, home, root)
-            for batch in batches_of(self.registry, run_ids, self.batch_seeds):
+            slots = max(1, int(sum(node["Resources"].get("CPU", 0) for node in nodes) // max(self.cpus_per_run, 1e-9)))
+            size = max(1, min(self.batch_seeds, -(-len(run_ids) // slots)))  # every slot gets work
+            for batch in batches_of(self.registry, run_ids, size, self.auto_batch):
                 options = dict(num_cpus=self.cpus_per_run, num_gpus=self.gpus_per_run, max_retries=0,
                                retry_exceptions=False, name=f"igx {','.join(batch)}",
                                runtime_env={"env_vars": env})

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import secrets
 from datetime import datetime, timedelta, timezone
+from typing import Callable
 
 import sqlalchemy as sa
 from sqlalchemy.engine import Connection, RowMapping
@@ -171,9 +172,12 @@ class Registry:
         run_ids: list[str] | None = None,
         group: str | None = None,
         limit: int = 1,
+        limit_for_env: Callable[[str], int] | None = None,
     ) -> list[Run]:
         """Atomically take up to `limit` queued runs of one group (the oldest queued run's group
-        unless `group` says which), optionally only among `run_ids`; ordered by seed."""
+        unless `group` says which), optionally only among `run_ids`; ordered by seed.
+        `limit_for_env` lowers the limit by the group's environment (ViZDoom trains one seed a
+        process by default)."""
 
         def take(conn: Connection) -> list[Run]:
             queued = runs.c.status == "queued"
@@ -186,8 +190,12 @@ class Registry:
                 chosen_group = conn.execute(oldest.with_for_update(skip_locked=True)).scalar()
                 if chosen_group is None:
                     return []
+            size = limit
+            if limit_for_env is not None:
+                env = conn.execute(sa.select(runs.c.env).where(runs.c.group_hash == chosen_group).limit(1)).scalar()
+                size = max(1, min(limit, limit_for_env(env)))
             batch = sa.select(runs.c.id).where(queued, runs.c.group_hash == chosen_group)
-            batch = batch.order_by(runs.c.seed, runs.c.id).limit(limit)
+            batch = batch.order_by(runs.c.seed, runs.c.id).limit(size)
             # SKIP LOCKED lets PostgreSQL workers pass each other; SQLite ignores it, and its
             # BEGIN IMMEDIATE already makes this whole transaction the only writer
             ids = list(conn.execute(batch.with_for_update(skip_locked=True)).scalars())

@@ -111,7 +111,9 @@ def fail_batch(registry, runs, error: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m igx.runs.worker")
     parser.add_argument("--ids", default="", help="comma-separated run ids this worker may claim")
-    parser.add_argument("--batch-seeds", type=int, default=1)
+    parser.add_argument("--batch-seeds", type=int, default=1, help="most runs of one group trained together")
+    parser.add_argument("--auto-batch", action="store_true",
+                        help="the user left --batch-seeds at its default: lower it per environment family")
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args(argv)
 
@@ -130,15 +132,19 @@ def main(argv: list[str] | None = None) -> int:
     worker = WorkerIdentity.current()
     allowed = [i for i in args.ids.split(",") if i] or None
     with Registry() as registry:
-        exit_code = claim_and_train(registry, worker, allowed, args.batch_seeds, flag)
+        exit_code = claim_and_train(registry, worker, allowed, args.batch_seeds, flag, args.auto_batch)
     return flag.exit_code if flag.exit_code != EXIT_OK else exit_code
 
 
-def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: int, flag: StopFlag) -> int:
+def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: int, flag: StopFlag,
+                    auto_batch: bool = False) -> int:
     """Claim batches until none is left (or a stop); a failing batch is recorded and we go on."""
+    from igx.agents.config import default_batch_for_env
+
     exit_code = EXIT_OK
+    limit_for_env = default_batch_for_env if auto_batch else None
     while not flag():
-        runs = registry.claim(worker, run_ids=allowed, limit=batch_seeds)
+        runs = registry.claim(worker, run_ids=allowed, limit=batch_seeds, limit_for_env=limit_for_env)
         if not runs:
             break
         try:

@@ -26,7 +26,7 @@ def test_sequences_recompute_the_collected_outputs_exactly():
     try:
         state = trainer.streams[0]
         network = trainer.networks["policy"]
-        rollout = state.collector.collect(network, trainer.generator)
+        rollout = state.collector.collect(trainer.networks, "policy", trainer.generator)
         assert rollout.starts[0].all() and rollout.memory.shape == (32, 2, RecurrentActorCritic.memory_size)
         batches = make_batches(network, rollout, 16, 8)
         obs = {k: v.reshape(-1, *v.shape[2:]) for k, v in rollout.obs.items()}

@@ -20,7 +20,12 @@ FIGURES = {
     "elf": ("igx_fps", "sb3_ppo_fps", "ratio_vs_sb3_ppo"),
     "evaluation": ("untrained_policy_s", "time_limit_bound_s"),
     "projection_hours": ("without_eval", "with_eval_untrained_policy", "with_eval_time_limit_bound",
-                         "batch_seeds_10_without_eval"),
+                         "batch_seeds_10_without_eval", "best_without_eval", "best_with_eval_untrained_policy",
+                         "best_with_eval_time_limit_bound"),
+}
+BF16_FIGURES = {
+    "ppo_bf16": ("igx_fps", "sb3_fps", "ratio_vs_sb3", "ratio_vs_igx_fp32"),
+    "ppo_grouped_10_bf16": ("igx_fps", "igx_fps_per_seed", "ratio_vs_sb3", "ratio_vs_igx_grouped_fp32"),
 }
 
 
@@ -63,15 +68,30 @@ def test_every_figure2_algorithm_has_a_speed(bench):
 
 
 def test_versions_threads_and_precision_are_stated(bench):
+    from igx.cpu import bf16_units
+
     assert bench["threads"]["torch_threads_per_measurement"] == [1]
     assert bench["versions"]["stable-baselines3"][0].isdigit()
-    assert bench["precision"]["measured"] == "fp32" and "not available" in bench["precision"]["bf16"]
+    precision = bench["precision"]
+    assert precision["bf16_units"] == bf16_units()
+    if bf16_units():  # the default (auto) measures bf16 beside fp32 on such a CPU
+        assert precision["measured"] == ["fp32", "bf16"]
+        for section, keys in BF16_FIGURES.items():
+            assert all(positive_finite(bench[section][key]) for key in keys), section
+        assert bench["projection_hours"]["best_mode"] in (
+            "fp32, one run a worker", "fp32, --batch-seeds 10", "bf16, one run a worker", "bf16, --batch-seeds 10")
+    else:
+        assert precision["measured"] == ["fp32"] and "unavailable" in precision["bf16"]
+        assert not set(BF16_FIGURES) & set(bench)
 
 
-def test_bf16_is_refused_with_a_clear_line():
+def test_bf16_is_refused_where_the_cpu_has_no_bf16_units(monkeypatch):
+    from igx import cpu
+
+    monkeypatch.setattr(cpu, "bf16_units", lambda: [])
     result = igx("bench", "--precision", "bf16")
     assert result.exit_code == 2
-    assert "bf16 is not available in this build" in result.output
+    assert "--precision bf16 is unavailable: this CPU has no bf16 matrix units" in result.output
 
 
 def test_projection_adds_up_runs_over_jobs():
@@ -82,8 +102,9 @@ def test_projection_adds_up_runs_over_jobs():
     speeds = algorithm_speeds({"ppo": one_hour, "elf": one_hour / 2}, figure2_ids())
     assert speeds["elf"]["fps"] == one_hour / 2 and speeds["advisor"]["source"].startswith("PPO")
     evaluation = {"max_steps": 162, "untrained_policy_s": 0.0, "time_limit_bound_s": 0.0}
-    hours = grid_hours(speeds, evaluation, jobs=2, grouped_factor=1.0)
+    hours = grid_hours(speeds, evaluation, jobs=2, grouped_factor=1.0, best=("bf16, --batch-seeds 10", 4.0))
     assert hours["without_eval"] == pytest.approx((8 * 8 * 10 * 1 + 8 * 10 * 2) / 2)
+    assert hours["best_without_eval"] == pytest.approx(hours["without_eval"] / 4)
     assert hours["with_eval_time_limit_bound"] == pytest.approx(hours["without_eval"])
     evaluation["untrained_policy_s"] = 3600.0 / 128  # 128 evaluations per run: one more hour each
     assert grid_hours(speeds, evaluation, 2, 1.0)["with_eval_untrained_policy"] == pytest.approx(

@@ -25,6 +25,9 @@ def dump(path) -> list[str]:
     (("--algo", "ppo", "--env", "late_explore", "--set", "lrr=1"), "unknown configuration key 'lrr'"),
     (("--algo", "ppo", "--env", "late_explore", "--set", "lr=abc"), "is not a valid float"),
     (("--algo", "ppo", "--env", "late_explore", "--set", "lr"), "key=value"),
+    (("--algo", "ppo", "--env", "late_explore", "--precision", "fp16"), "fp32"),
+    (("--algo", "ppo", "--env", "late_explore", "--set", "precision=fp16"), "is not one of fp32, bf16"),
+    (("--algo", "ppo", "--env", "late_explore", "--batch-seeds", "0"), "--batch-seeds must be at least 1"),
 ])
 def test_bad_run_arguments(igx_home, args, fragment):
     result = igx("run", *args)

@@ -77,3 +77,31 @@ def test_figure2_grid_queues_every_panel_and_narrows(igx_home):
                            ((), "give --algo and --env")):
         bad = igx("run", *args)
         assert bad.exit_code == 2 and fragment in bad.output
+
+
+def test_seeds_train_together_by_default_and_bf16_is_a_group_of_its_own(igx_home):
+    base = ("run", "--algo", "ppo", "--env", "example_1", "--seeds", "4", "--frames", "4096", "--eval-every", "2048",
+            *SMALL, "--jobs", "2")
+    assert igx(*base).exit_code == 0
+    runs = igx_json("ls", "--json")
+    per_worker = [[r["pid"] for r in runs].count(pid) for pid in {r["pid"] for r in runs}]
+    assert all(count % 2 == 0 for count in per_worker)  # batches of two seeds (4 runs over 2 jobs)
+    assert igx(*base, "--precision", "bf16").exit_code == 0
+    groups = {}
+    for run in igx_json("ls", "--json"):
+        groups.setdefault(run["group"], []).append(igx_json("show", run["id"], "--json")["config"]["precision"])
+    assert sorted(sorted(set(p)) for p in groups.values()) == [["bf16"], ["fp32"]]
+
+
+def test_batch_size_rule():
+    from types import SimpleNamespace
+
+    from igx.cli.run import ExecutorKind, batch_size
+
+    # stand-ins: a real Placement for Ray imports ray, which the Ray tests must import first
+    local, ray = SimpleNamespace(executor=ExecutorKind.local), SimpleNamespace(executor=ExecutorKind.ray)
+    assert batch_size(None, runs=720, jobs=2, placement=local) == 10  # the default
+    assert batch_size(None, runs=10, jobs=2, placement=local) == 5  # every job gets work
+    assert batch_size(None, runs=1, jobs=2, placement=local) == 1
+    assert batch_size(3, runs=720, jobs=2, placement=local) == 3
+    assert batch_size(None, runs=4, jobs=2, placement=ray) == 10  # Ray splits by its own CPUs

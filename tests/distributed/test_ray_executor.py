@@ -27,7 +27,8 @@ pytestmark = pytest.mark.timeout(300)
 # room before the end, and one at 20; an evaluation every 2 updates.
 FRAMES = 20480
 SWEEP = ["--algo", "ppo", "--env", "example_1", "--frames", str(FRAMES), "--eval-every", "2048",
-         "--set", "eval_episodes=32", "--set", "num_envs=8"]
+         "--set", "eval_episodes=32", "--set", "num_envs=8",
+         "--batch-seeds", "1"]  # a Ray task a run: these tests are about tasks, not batching
 EVAL_FRAMES = list(range(2048, FRAMES + 1, 2048))
 FIRST_CHECKPOINT = 10240
 SEEDS = 3  # on 2 Ray CPUs: two tasks run, one waits

@@ -118,6 +118,17 @@ def test_claim_takes_one_group_oldest_first(registry):
     assert registry.claim(worker) == []
 
 
+def test_claim_limit_can_depend_on_the_environment(registry):
+    from igx.agents.config import default_batch_for_env
+
+    registry.add_runs(new_runs(group="g-doom", seeds=range(3), env="monster_room_1"))
+    registry.add_runs(new_runs(group="g-grid", seeds=range(12)))
+    worker = WorkerIdentity.current()
+    assert len(registry.claim(worker, limit=10, limit_for_env=default_batch_for_env)) == 1  # ViZDoom: one
+    assert len(registry.claim(worker, group="g-grid", limit=10, limit_for_env=default_batch_for_env)) == 10
+    assert len(registry.claim(worker, group="g-doom", limit=2)) == 2  # an explicit limit is the user's
+
+
 def test_heartbeat_only_touches_owned_runs_and_reports_stops(registry):
     run_a, run_b = registry.add_runs(new_runs(seeds=[0, 1]))
     me = WorkerIdentity.current()

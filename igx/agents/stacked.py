@@ -1,0 +1,177 @@
+"""Several seeds' feed-forward networks as one: every parameter stacked along a leading seed axis.
+
+A group of seeds trained in one process learns in one pass instead of one pass per seed: a linear
+layer becomes one batched matrix product over the seeds, an embedding one gather, Adam one
+(fused) elementwise step. The per-seed networks and optimisers stay the record of truth (they
+act, are evaluated and are checkpointed as before); the stacked copies live for one
+optimisation and are written back at its end.
+
+Nothing here mixes seeds: every operation is batched over the seed axis, gradient clipping
+takes each seed's own norm, and a run trained alone takes the same path with a stack of one, so
+that a seed's results do not depend on what else shares its process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import torch
+from torch import nn
+
+Params = dict[str, torch.Tensor]  # parameter name -> (S, ...) tensor
+FUSED_ALIGNMENT = 16  # floats in one AVX-512 vector (two AVX2 vectors)
+
+
+def linear_weights(network: nn.Module) -> set[str]:
+    """Names of the Linear weights: stacked as (S, in, out), so that no pass transposes them."""
+    return {f"{prefix}.weight" for prefix, module in network.named_modules() if isinstance(module, nn.Linear)}
+
+
+def to_stacked(name: str, tensors: list[torch.Tensor], transposed: set[str]) -> torch.Tensor:
+    if name in transposed:
+        return torch.stack([t.detach().t() for t in tensors])
+    return torch.stack([t.detach() for t in tensors])
+
+
+def from_stacked(name: str, tensor: torch.Tensor, seed: int, transposed: set[str]) -> torch.Tensor:
+    return tensor[seed].t() if name in transposed else tensor[seed]
+
+
+def stack_parameters(networks: list[nn.Module], trainable: bool = True) -> Params:
+    """Copies of the networks' parameters stacked along a new leading seed axis."""
+    transposed = linear_weights(networks[0])
+    named = [dict(net.named_parameters()) for net in networks]
+    return {name: to_stacked(name, [n[name] for n in named], transposed).requires_grad_(trainable)
+            for name in named[0]}
+
+
+@torch.no_grad()
+def write_back(networks: list[nn.Module], params: Params) -> None:
+    transposed = linear_weights(networks[0])
+    for s, net in enumerate(networks):
+        for name, parameter in net.named_parameters():
+            parameter.copy_(from_stacked(name, params[name], s, transposed))
+
+
+def seed_rows(params: Params) -> torch.Tensor:
+    """(S, 1) seed indices, for gathering per-seed rows out of (S, M, ...) tensors."""
+    count = next(iter(params.values())).shape[0]
+    return torch.arange(count).unsqueeze(1)
+
+
+def embed(params: Params, name: str, ids: torch.Tensor) -> torch.Tensor:
+    """Stacked nn.Embedding: ids (S, ...) -> (S, ..., dim), each seed reading its own table."""
+    weight = params[f"{name}.weight"]
+    seeds = torch.arange(weight.shape[0]).reshape(-1, *([1] * (ids.dim() - 1)))
+    return weight[seeds, ids]
+
+
+def apply(module: nn.Module, params: Params, prefix: str, x: torch.Tensor) -> torch.Tensor:
+    """Run a Sequential of Linear / ReLU / Tanh layers on (S, B, in) with stacked parameters."""
+    if isinstance(module, nn.Sequential):
+        for index, layer in enumerate(module):
+            x = apply(layer, params, f"{prefix}{index}.", x)
+        return x
+    if isinstance(module, nn.Linear):
+        weight, bias = params[f"{prefix}weight"], params[f"{prefix}bias"]  # weight stacked as (S, in, out)
+        if weight.shape[-1] == 1:  # one output column (the value head): see single_column
+            return single_column(x, weight, bias)
+        return torch.baddbmm(bias.unsqueeze(1), x, weight)
+    if isinstance(module, nn.ReLU):
+        return torch.relu(x)
+    if isinstance(module, nn.Tanh):
+        return torch.tanh(x)
+    raise TypeError(f"no stacked form for {type(module).__name__}")
+
+
+def single_column(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """A layer with one output as a two-column product, the second column zero.
+
+    Batched products with a single output column take another kernel for a stack of one seed
+    than for several (torch 2.13, CPU), so a seed's value head would round differently alone and
+    in a group; with two columns every stack size takes the same kernel, seed by seed.
+    """
+    wide = torch.cat([weight, torch.zeros_like(weight)], dim=-1)
+    wide_bias = torch.cat([bias, torch.zeros_like(bias)], dim=-1)
+    return torch.baddbmm(wide_bias.unsqueeze(1), x, wide)[..., :1]
+
+
+def clip_grad_norms(grads: list[torch.Tensor], max_norm: float) -> torch.Tensor:
+    """clip_grad_norm_ per seed: each seed's gradients scaled by min(1, max_norm / (its norm + 1e-6))."""
+    count = grads[0].shape[0]
+    # (S, tensors), reduced along its contiguous last axis: a seed's sum runs in the same order
+    # whatever the stack size (a reduction across rows would not)
+    per_tensor = torch.stack([torch.linalg.vector_norm(g.reshape(count, -1), dim=1) for g in grads], dim=1)
+    norms = torch.linalg.vector_norm(per_tensor, dim=1)  # as clip_grad_norm_: the norm of the norms
+    scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(scale.reshape(count, *([1] * (g.dim() - 1))))
+    return norms
+
+
+def precision_context(precision: str):
+    """bf16 matrix products (autocast, AMX where the CPU has it); fp32 does nothing."""
+    if precision == "bf16":
+        return torch.autocast("cpu", dtype=torch.bfloat16)
+    return contextlib.nullcontext()
+
+
+class StackedAdam:
+    """Adam over stacked parameters, its moments gathered from and returned to each seed's own
+    `torch.optim.Adam` (so checkpoints keep the per-run format, and a run can leave the group)."""
+
+    def __init__(self, optimizers: list[torch.optim.Optimizer], networks: list[nn.Module], params: Params):
+        self.optimizers, self.networks = optimizers, networks
+        self.transposed = linear_weights(networks[0])
+        group = optimizers[0].param_groups[0]
+        settings = {"lr": group["lr"], "betas": group["betas"], "eps": group["eps"]}
+        # The fused kernel finishes a tensor's last partial vector with scalar code that rounds
+        # differently, so it only takes tensors whose per-seed size is a whole number of vectors
+        # (16 floats): then no seed's elements move between vector and scalar code with the stack
+        # size. The few small rest (head biases) take Adam's plain elementwise form.
+        fused = [p for p in params.values() if p[0].numel() % FUSED_ALIGNMENT == 0]
+        plain = [p for p in params.values() if p[0].numel() % FUSED_ALIGNMENT != 0]
+        self.parts = [torch.optim.Adam(fused, fused=True, **settings)] if fused else []
+        self.parts += [torch.optim.Adam(plain, foreach=False, **settings)] if plain else []
+        for name, stacked in params.items():
+            states = [self.member_state(opt, dict(net.named_parameters())[name])
+                      for opt, net in zip(optimizers, networks)]
+            steps = {float(state["step"]) for state in states}
+            if len(steps) != 1:
+                raise RuntimeError(f"seeds of one group at different Adam steps for {name}: {sorted(steps)}")
+            self.part_of(stacked).state[stacked] = {
+                "step": torch.tensor(steps.pop(), dtype=torch.float32),
+                "exp_avg": to_stacked(name, [state["exp_avg"] for state in states], self.transposed),
+                "exp_avg_sq": to_stacked(name, [state["exp_avg_sq"] for state in states], self.transposed),
+            }
+        self.params = params
+
+    @staticmethod
+    def member_state(optimizer: torch.optim.Optimizer, parameter: torch.Tensor) -> dict:
+        state = optimizer.state[parameter]
+        if not state:  # torch.optim.Adam's own lazy initialisation
+            state.update(step=torch.tensor(0.0, dtype=torch.float32),
+                         exp_avg=torch.zeros_like(parameter, memory_format=torch.preserve_format),
+                         exp_avg_sq=torch.zeros_like(parameter, memory_format=torch.preserve_format))
+        return state
+
+    def part_of(self, stacked: torch.Tensor) -> torch.optim.Optimizer:
+        return next(part for part in self.parts if any(p is stacked for p in part.param_groups[0]["params"]))
+
+    def step(self, grads: list[torch.Tensor | None]) -> None:
+        for stacked, grad in zip(self.params.values(), grads):
+            # the CPU fused kernel walks memory in the parameter's order and ignores the gradient's
+            # strides (torch 2.13: a transposed gradient is applied scrambled), so hand it contiguous
+            stacked.grad = grad.contiguous() if grad is not None else None
+        for part in self.parts:
+            part.step()
+
+    @torch.no_grad()
+    def write_back(self) -> None:
+        for name, stacked in self.params.items():
+            state = self.part_of(stacked).state[stacked]
+            for s, (opt, net) in enumerate(zip(self.optimizers, self.networks)):
+                member = opt.state[dict(net.named_parameters())[name]]
+                member["step"] = state["step"].clone()
+                member["exp_avg"].copy_(from_stacked(name, state["exp_avg"], s, self.transposed))
+                member["exp_avg_sq"].copy_(from_stacked(name, state["exp_avg_sq"], s, self.transposed))

@@ -1,0 +1,193 @@
+"""One update of one or several trainers of a group: each collects on its own, then they learn.
+
+Feed-forward networks (Minigrid, the graph examples) learn through stacked parameters
+(`igx.agents.stacked`): the seeds' minibatches go through one batched forward and backward pass.
+A trainer alone takes the same path with a stack of one, so a seed's results do not depend on
+what else shares its process. Each seed draws its minibatch order from its own generator, in the
+order it would alone. Recurrent networks (ViZDoom) learn one seed after another.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from igx.agents import stacked
+from igx.agents.batching import FlatBatches
+from igx.agents.terms import LOSS_TERMS, MinibatchView
+from igx.agents.trainer import Trainer, episode_metrics, flat, minibatch_records
+from igx.agents.weights import WEIGHTS, weighted_loss
+
+
+def update_together(trainers: list[Trainer]) -> list[dict[str, float]]:
+    """One update of every trainer (one group, in lockstep); each trainer's metrics."""
+    active = [trainer.active_streams() for trainer in trainers]
+    layouts = {tuple(state.stream.name for state in streams) for streams in active}
+    if len(layouts) != 1:
+        raise RuntimeError(f"trainers of one group are at different phases: {sorted(layouts)}")
+    rollouts = collect_together(trainers, active)
+    prepared = [trainer.prepare(list(zip(streams, mine))) for trainer, streams, mine in zip(trainers, active, rollouts)]
+    metrics: list[dict[str, float]] = [{} for _ in trainers]
+    for position in range(len(prepared[0])):  # streams learn in table order (ELF: follower first)
+        column = [streams[position] for streams in prepared]
+        for trainer, out, (state, rollout, (rewards, _, _)), learned in zip(trainers, metrics, column,
+                                                                              learn(trainers, column)):
+            learned.update(episode_metrics(rollout, rewards))
+            prefix = f"{state.stream.name}/" if len(trainer.streams) > 1 else ""
+            out.update({f"{prefix}{k}": v for k, v in learned.items()})
+            trainer.frames += rollout.num_samples
+    for trainer in trainers:
+        trainer.updates += 1
+    return metrics
+
+
+def collect_together(trainers: list[Trainer], active: list[list]) -> list[list]:
+    """Each trainer's rollouts of its active streams. A trainer's streams collect one after the
+    other (they draw from its one generator, in table order); the trainers collect in lockstep,
+    every round of their requests answered together."""
+    answer = GroupAnswer(trainers)
+    rollouts: list[list] = [[] for _ in trainers]
+    for position in range(len(active[0])):
+        collections = [streams[position].collector.collection(streams[position].stream.network, trainer.generator)
+                       for trainer, streams in zip(trainers, active)]
+        for mine, rollout in zip(rollouts, drive_together(collections, answer)):
+            mine.append(rollout)
+    return rollouts
+
+
+def drive_together(collections: list, answer) -> list:
+    """Run collection coroutines side by side; each round's requests are answered in one call."""
+    results: list = [None] * len(collections)
+    requests = {}
+    for index, collection in enumerate(collections):
+        requests[index] = next(collection)
+    while requests:
+        answers = answer(requests)
+        following = {}
+        for index, reply in answers.items():
+            try:
+                following[index] = collections[index].send(reply)
+            except StopIteration as finished:
+                results[index] = finished.value
+        requests = following
+    return results
+
+
+class GroupAnswer:
+    """Answers collection requests of a group's trainers: stackable networks in one stacked pass
+    per round where every seed asks the same network for the same number of rows (the main
+    forward of every step); anything else (a few truncated envs, recurrent networks) per seed.
+    Parameters are stacked once per update: nothing learns while the group collects."""
+
+    def __init__(self, trainers: list[Trainer]):
+        self.trainers = trainers
+        self.stacks: dict[str, stacked.Params] = {}
+
+    def params(self, role: str) -> stacked.Params:
+        if role not in self.stacks:
+            self.stacks[role] = stacked.stack_parameters([t.networks[role] for t in self.trainers], trainable=False)
+        return self.stacks[role]
+
+    def __call__(self, requests: dict) -> dict:
+        shapes = {(request.role, rows_of(request)) for request in requests.values()}
+        network = self.trainers[0].networks[next(iter(requests.values())).role]
+        if not getattr(network, "stackable", False):
+            return {i: self.trainers[i].networks[r.role].step(r.obs, r.memory) for i, r in requests.items()}
+        if len(shapes) == 1 and len(requests) == len(self.trainers):
+            return self.stacked(list(requests), requests, self.params(shapes.pop()[0]))
+        replies = {}
+        for index, request in requests.items():
+            params = {k: v[index:index + 1] for k, v in self.params(request.role).items()}
+            replies.update(self.stacked([index], requests, params))
+        return replies
+
+    def stacked(self, indices: list[int], requests: dict, params: stacked.Params) -> dict:
+        first = requests[indices[0]]
+        obs = {key: torch.stack([requests[i].obs[key] for i in indices]) for key in first.obs}
+        logits, values, aux = self.trainers[indices[0]].networks[first.role].stacked_outputs(params, obs)
+        return {i: (logits[j], values[j], aux[j] if aux is not None else None, None) for j, i in enumerate(indices)}
+
+
+def rows_of(request) -> int:
+    return int(next(iter(request.obs.values())).shape[0])
+
+
+def learn(trainers: list[Trainer], column: list) -> list[dict[str, float]]:
+    """Optimise one stream of every trainer: stacked where the network allows it."""
+    network = trainers[0].networks[column[0][0].stream.network]
+    if getattr(network, "stackable", False):
+        return optimise_stacked(trainers, column)
+    return [trainer.optimise(state, rollout, advantages, returns)
+            for trainer, (state, rollout, (_, advantages, returns)) in zip(trainers, column)]
+
+
+def optimise_stacked(trainers: list[Trainer], column: list) -> list[dict[str, float]]:
+    """PPO-style epochs over each seed's own rollout, every minibatch step of all seeds at once."""
+    config = trainers[0].config
+    stream = column[0][0].stream
+    networks = [trainer.networks[stream.network] for trainer in trainers]
+    params = stacked.stack_parameters(networks)
+    adam = stacked.StackedAdam([state.optimizer for state, _, _ in column], networks, params)
+    peer = stacked_peer(trainers, stream.peer)
+    rollouts = [rollout for _, rollout, _ in column]
+    obs = {key: torch.stack([flat(r.obs[key]) for r in rollouts]) for key in rollouts[0].obs}
+    per_seed = [minibatch_records(rollout, advantages, returns) for _, rollout, (_, advantages, returns) in column]
+    records = {key: torch.stack([flat(seed[key]) for seed in per_seed]) for key in per_seed[0]}
+    coefficients = {t.name: float(config[t.coef]) for t in stream.losses}
+    sums = {t.name: torch.zeros(len(trainers)) for t in stream.losses}
+    seeds, steps = stacked.seed_rows(params), 0
+    precision = str(config.get("precision", "fp32"))
+    batches = FlatBatches(rollouts[0].num_samples, int(config["minibatch_size"]))
+    for _ in range(int(config["epochs"])):
+        for row_sets in zip(*[batches.index_sets(trainer.generator) for trainer in trainers]):
+            rows = torch.stack(row_sets)  # (S, minibatch): each seed's own sample
+            picked = {key: value[seeds, rows] for key, value in obs.items()}
+            with stacked.precision_context(precision):
+                logits, values, aux_logits = networks[0].stacked_outputs(params, picked)
+            mb = MinibatchView(logits=logits.float(), values=values.float(),
+                               aux_logits=aux_logits.float() if aux_logits is not None else None,
+                               clip_eps=float(config["clip_eps"]), peer=peer(picked, precision),
+                               **{key: value[seeds, rows] for key, value in records.items()})
+            terms = {t.name: LOSS_TERMS[t.name](mb) for t in stream.losses}
+            weights = {t.name: WEIGHTS[t.weight](mb, config) for t in stream.losses if t.weight}
+            loss = weighted_loss(terms, coefficients, weights)  # (S,): one loss per seed
+            step_with(adam, params, loss, float(config["max_grad_norm"]))
+            for name, term_values in terms.items():
+                sums[name] += term_values.detach().mean(dim=-1)
+            steps += 1
+    adam.write_back()
+    stacked.write_back(networks, params)
+    return [{f"loss/{name}": float(total[s]) / max(steps, 1) for name, total in sums.items()}
+            for s in range(len(trainers))]
+
+
+def step_with(adam: stacked.StackedAdam, params: stacked.Params, loss: torch.Tensor, max_norm: float) -> None:
+    """Gradients of every seed's loss (seeds share no parameter, so one backward of the sum gives
+    each its own), clipped per seed, then Adam; parameters no loss term reaches keep no gradient."""
+    trainable = list(params.values())
+    grads = torch.autograd.grad(loss.sum(), trainable, allow_unused=True)
+    present = [g for g in grads if g is not None]
+    stacked.clip_grad_norms(present, max_norm)
+    adam.step(list(grads))
+
+
+def stacked_peer(trainers: list[Trainer], peer_name: str | None):
+    """A maker of lazily evaluated, cached, gradient-free peer outputs (logits, values) on a
+    minibatch, from the peers' parameters as they are now (ELF: the follower just updated)."""
+    if peer_name is None:
+        return lambda picked, precision: None
+    peers = [trainer.networks[peer_name] for trainer in trainers]
+    params = stacked.stack_parameters(peers, trainable=False)
+
+    def make(picked, precision):
+        cache: list = []
+
+        def outputs():
+            if not cache:
+                with torch.no_grad(), stacked.precision_context(precision):
+                    logits, values, _ = peers[0].stacked_outputs(params, picked)
+                cache.append((logits.float(), values.float()))
+            return cache[0]
+
+        return outputs
+
+    return make

@@ -1,0 +1,191 @@
+"""Seeds trained together: one stacked pass per minibatch, and nothing a seed could notice.
+
+A seed trained alone and the same seed trained in a group of ten give the same evaluation rows,
+networks and Adam moments, bit for bit (decisions.md: results do not depend on the batch). The
+stacked pieces are checked against their one-network references, and a group resumes exactly,
+also from checkpoints taken at different points.
+"""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+import torch
+
+from igx.agents import stacked
+from igx.agents.config import resolve
+from igx.agents.loop import Member, in_step, train_cohort
+from igx.agents.nets import MinigridActorCritic
+from igx.agents.together import update_together
+from igx.agents.trainer import Trainer
+
+SMALL = {"frames": 2048, "eval_every": 512, "eval_episodes": 16, "num_envs": 4, "steps_per_env": 64,
+         "minibatch_size": 64}  # 8 updates of 256 frames (ELF: 4 of 512)
+
+
+def config_of(algo: str, env: str, family: str, **extra) -> dict:
+    return resolve(algo, env, family, {**SMALL, **extra}).config
+
+
+def train_together(config: dict, seeds: list[int]) -> tuple[list[Trainer], dict[int, list]]:
+    trainers = [Trainer({**config, "seed": s}, s) for s in seeds]
+    evaluations: dict[int, list] = {s: [] for s in seeds}
+    while trainers[0].frames < config["frames"]:
+        update_together(trainers)
+        if trainers[0].frames % config["eval_every"] == 0:
+            for seed, trainer in zip(seeds, trainers):
+                evaluations[seed].append(trainer.evaluate())
+    return trainers, evaluations
+
+
+def assert_same_state(a: Trainer, b: Trainer) -> None:
+    for name, net in a.networks.items():
+        for key, tensor in net.state_dict().items():
+            assert torch.equal(tensor, b.networks[name].state_dict()[key]), f"{name}.{key}"
+    for mine, theirs in zip(a.streams, b.streams):
+        for p, q in zip(mine.optimizer.state.values(), theirs.optimizer.state.values()):
+            assert all(torch.equal(p[k], q[k]) for k in ("step", "exp_avg", "exp_avg_sq"))
+
+
+@pytest.mark.parametrize("algo, env, family, precision", [
+    ("ppo", "late_explore", "minigrid", "fp32"),
+    ("ppo", "late_explore", "minigrid", "bf16"),
+    ("elf", "late_explore", "minigrid", "fp32"),
+    ("advisor", "example_4", "graph", "fp32"),
+    ("teacher_distill_ppo", "example_2", "graph", "fp32"),
+])
+def test_a_seed_alone_and_in_a_group_of_ten_train_identically(algo, env, family, precision):
+    config = config_of(algo, env, family, precision=precision)
+    group, grouped = train_together(config, list(range(10)))
+    for seed in (0, 7):
+        alone, alone_rows = train_together(config, [seed])
+        assert alone_rows[seed] == grouped[seed] and len(alone_rows[seed]) == 4
+        assert_same_state(alone[0], group[seed])
+
+
+def test_bf16_is_its_own_group_and_trains_differently():
+    fp32, bf16 = (resolve("ppo", "late_explore", "minigrid", {"precision": p}) for p in ("fp32", "bf16"))
+    assert fp32.group != bf16.group
+    assert fp32.group == resolve("ppo", "late_explore", "minigrid", {}).group  # the default is fp32
+    _, rows32 = train_together(config_of("ppo", "late_explore", "minigrid"), [3])
+    _, rows16 = train_together(config_of("ppo", "late_explore", "minigrid", precision="bf16"), [3])
+    assert rows32[3] != rows16[3]  # the switch is not a no-op
+
+
+def test_stacked_network_outputs_match_each_network():
+    torch.manual_seed(0)
+    networks = [MinigridActorCritic(7) for _ in range(3)]
+    obs = {"image": torch.randint(0, 6, (3, 32, 3, 3, 2)), "observed_color": torch.randint(0, 6, (3, 32))}
+    logits, values, _ = networks[0].stacked_outputs(stacked.stack_parameters(networks), obs)
+    for s, net in enumerate(networks):
+        own_logits, own_values = net({k: v[s] for k, v in obs.items()})
+        torch.testing.assert_close(logits[s], own_logits, rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(values[s], own_values, rtol=1e-5, atol=1e-6)
+
+
+def test_gradient_clipping_takes_each_seeds_own_norm():
+    torch.manual_seed(1)
+    grads = [torch.randn(4, 16, 8) * torch.tensor([0.1, 1.0, 10.0, 0.01]).reshape(4, 1, 1), torch.randn(4, 8)]
+    expected = []
+    for s in range(4):
+        own = [torch.nn.Parameter(torch.zeros_like(g[s])) for g in grads]
+        for parameter, g in zip(own, grads):
+            parameter.grad = g[s].clone()
+        torch.nn.utils.clip_grad_norm_(own, 0.5)  # clip_grad_norm_ of each seed's own gradients
+        expected.append([parameter.grad for parameter in own])
+    stacked.clip_grad_norms(grads, 0.5)
+    for s in range(4):
+        for g, own in zip(grads, expected[s]):
+            torch.testing.assert_close(g[s], own)
+
+
+def test_stacked_adam_steps_each_seed_as_adam_even_with_transposed_gradients():
+    """torch 2.13's fused CPU Adam applies a non-contiguous gradient in the wrong element order;
+    the stacked optimiser hands it contiguous ones (a transposed Linear-weight gradient is the
+    common case), so each seed steps as torch.optim.Adam would."""
+    torch.manual_seed(2)
+    networks = [torch.nn.Sequential(torch.nn.Linear(5, 3)) for _ in range(2)]
+    optimizers = [torch.optim.Adam(n.parameters(), lr=0.1) for n in networks]
+    references = [torch.nn.Sequential(torch.nn.Linear(5, 3)) for _ in range(2)]
+    for ref, net in zip(references, networks):
+        ref.load_state_dict(net.state_dict())
+    params = stacked.stack_parameters(networks)
+    grads = [torch.randn(2, 3, 5).transpose(1, 2), torch.randn(2, 3)]  # (S, in, out) views of (S, out, in)
+    adam = stacked.StackedAdam(optimizers, networks, params)
+    adam.step(grads)
+    adam.write_back()
+    stacked.write_back(networks, params)
+    for s, (ref, net) in enumerate(zip(references, networks)):
+        opt = torch.optim.Adam(ref.parameters(), lr=0.1)
+        ref[0].weight.grad, ref[0].bias.grad = grads[0][s].t().clone(), grads[1][s].clone()
+        opt.step()
+        torch.testing.assert_close(net[0].weight, ref[0].weight)
+        torch.testing.assert_close(net[0].bias, ref[0].bias)
+        assert float(optimizers[s].state[net[0].weight]["step"]) == 1.0
+
+
+class MemoryCheckpointer:
+    """A checkpointer that keeps the latest state, serialised as a real checkpoint is."""
+
+    def __init__(self, state: bytes | None = None):
+        self.saved = state
+
+    def load(self):
+        return torch.load(io.BytesIO(self.saved), weights_only=True) if self.saved else None
+
+    def save(self, state: dict, frames: int) -> None:
+        buffer = io.BytesIO()
+        torch.save(state, buffer)
+        self.saved = buffer.getvalue()
+
+
+class ListSink:
+    def __init__(self):
+        self.rows = []
+
+    def metrics(self, frames, values):
+        pass
+
+    def evaluation(self, result):
+        self.rows.append(result)
+
+
+def members_of(config: dict, seeds: list[int], saved: dict[int, bytes] | None = None) -> list[Member]:
+    return [Member(Trainer({**config, "seed": s}, s), ListSink(), MemoryCheckpointer((saved or {}).get(s)))
+            for s in seeds]
+
+
+def stop_after(calls: int):
+    count = iter(range(calls + 1))
+    return lambda: next(count, calls) >= calls
+
+
+def test_a_group_resumes_exactly_even_from_checkpoints_of_different_ages():
+    config = config_of("ppo", "late_explore", "minigrid")
+    seeds = [0, 1, 2]
+    straight = members_of(config, seeds)
+    assert train_cohort(straight, lambda: False) == "finished"
+    early = members_of(config, seeds)
+    assert train_cohort(early, stop_after(2)) == "interrupted"  # all three at 512 frames
+    late = members_of(config, [1])
+    train_cohort(late, stop_after(5))  # seed 1 further on, at 1280 frames
+    saved = {m.trainer.seed: m.checkpointer.saved for m in early}
+    saved[1] = late[0].checkpointer.saved
+    resumed = members_of(config, seeds, saved)
+    assert train_cohort(resumed, lambda: False) == "finished"
+    for before, again, member in zip(early, resumed, straight):
+        before_rows = before.sink.rows if before.trainer.seed != 1 else late[0].sink.rows
+        assert before_rows + again.sink.rows == member.sink.rows
+        assert_same_state(again.trainer, member.trainer)
+
+
+def test_members_update_together_only_at_the_same_point_of_the_same_configuration():
+    config = config_of("ppo", "example_1", "graph")
+    other = config_of("ppo", "example_1", "graph", lr=5e-4)
+    members = members_of(config, [0, 1]) + members_of(other, [2])
+    update_together([members[0].trainer])
+    cohorts = in_step(members)
+    assert sorted(sorted(m.trainer.seed for m in c) for c in cohorts) == [[0], [1], [2]]
+    update_together([members[1].trainer])
+    assert sorted(sorted(m.trainer.seed for m in c) for c in in_step(members)) == [[0, 1], [2]]
