@@ -88,3 +88,35 @@ class EnvInfo:
 
 class VecEnvFactory(Protocol):
     def __call__(self, seeds: Sequence[Seed]) -> VecEnv: ...
+
+
+def checked_actions(actions, num_envs: int, num_actions: int) -> np.ndarray:
+    """`actions` as int64 (N,), checked before any env moves; a ValueError says what is valid."""
+    valid = f"an integer array of shape ({num_envs},) with values in 0..{num_actions - 1}"
+    try:
+        array = np.asarray(actions)
+    except ValueError:  # a ragged nesting
+        raise ValueError(f"actions must be {valid}, got {actions!r}") from None
+    if array.dtype.kind not in "iu":  # floats would be truncated, bools taken for 0 and 1
+        raise ValueError(f"actions must be {valid}, got dtype {array.dtype}")
+    if array.shape != (num_envs,):
+        raise ValueError(f"actions must be {valid}, got shape {array.shape}")
+    outside = array[(array < 0) | (array >= num_actions)]
+    if outside.size:
+        raise ValueError(f"actions must be {valid}, got {outside[0]}")
+    return array.astype(np.int64)
+
+
+def checked_action(action, episode_over: bool, num_actions: int) -> int:
+    """`action` as an int in 0..num_actions-1; a ValueError (and no change to the env) otherwise."""
+    if episode_over:
+        raise ValueError("the episode is over (or was never started): call reset() before step()")
+    valid = f"an integer in 0..{num_actions - 1}"
+    integral = isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_))
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        integral, action = True, action.item()
+    if not integral:
+        raise ValueError(f"action must be {valid}, got {action!r} ({type(action).__name__})")
+    if not 0 <= action < num_actions:
+        raise ValueError(f"action must be {valid}, got {action}")
+    return int(action)

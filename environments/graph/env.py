@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from environments.base import checked_action
 from environments.graph import dynamics
 from environments.graph.examples import MAX_STEPS, NUM_ACTIONS, START_NODE, UNKNOWN, GraphExample, get_example
 
@@ -29,21 +30,6 @@ def observation_space(example: GraphExample) -> spaces.Dict:
             "step": spaces.Discrete(MAX_STEPS + 1),
         }
     )
-
-
-def checked_action(action, episode_over: bool) -> int:
-    """`action` as an int in 0..2; a ValueError (and no change to the env) for anything else."""
-    if episode_over:
-        raise ValueError("the episode is over (or was never started): call reset() before step()")
-    valid = f"an integer in 0..{NUM_ACTIONS - 1}"
-    integral = isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_))
-    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
-        integral, action = True, action.item()
-    if not integral:
-        raise ValueError(f"action must be {valid}, got {action!r} ({type(action).__name__})")
-    if not 0 <= action < NUM_ACTIONS:
-        raise ValueError(f"action must be {valid}, got {action}")
-    return int(action)
 
 
 class GraphExampleEnv(gym.Env):
@@ -70,7 +56,7 @@ class GraphExampleEnv(gym.Env):
         return self._observation(), {}
 
     def step(self, action):
-        action = checked_action(action, self._episode_over)
+        action = checked_action(action, self._episode_over, NUM_ACTIONS)
         moved = dynamics.step(self.example, self._node, self._knowledge, self._x, action)
         self._node, self._knowledge = int(moved.node), int(moved.knowledge)
         self._step += 1

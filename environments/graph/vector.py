@@ -12,28 +12,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from environments.base import Seed, make_generator
+from environments.base import Seed, checked_actions, make_generator
 from environments.graph import dynamics
 from environments.graph.examples import MAX_STEPS, NUM_ACTIONS, START_NODE, get_example
 
 OBSERVATION_KEYS = ("node", "knowledge", "expert", "step")
-
-
-def checked_actions(actions, num_envs: int) -> np.ndarray:
-    """`actions` as int64 (N,), checked before any env moves; a ValueError says what is valid."""
-    valid = f"an integer array of shape ({num_envs},) with values in 0..{NUM_ACTIONS - 1}"
-    try:
-        array = np.asarray(actions)
-    except ValueError:  # a ragged nesting
-        raise ValueError(f"actions must be {valid}, got {actions!r}") from None
-    if array.dtype.kind not in "iu":  # floats would be truncated, bools taken for 0 and 1
-        raise ValueError(f"actions must be {valid}, got dtype {array.dtype}")
-    if array.shape != (num_envs,):
-        raise ValueError(f"actions must be {valid}, got shape {array.shape}")
-    outside = array[(array < 0) | (array >= NUM_ACTIONS)]
-    if outside.size:
-        raise ValueError(f"actions must be {valid}, got {outside[0]}")
-    return array.astype(np.int64)
 
 
 class GraphVecEnv:
@@ -59,7 +42,7 @@ class GraphVecEnv:
         return self._observation()
 
     def step(self, actions: np.ndarray):
-        actions = checked_actions(actions, self.num_envs)
+        actions = checked_actions(actions, self.num_envs, NUM_ACTIONS)
         moved = dynamics.step(self.example, self._node, self._knowledge, self._x, actions)
         self._node, self._knowledge = moved.node.astype(np.int64), moved.knowledge.astype(np.int64)
         self._step += 1

@@ -39,6 +39,7 @@ from minigrid.core.mission import MissionSpace
 from minigrid.core.world_object import Ball, Door, Wall
 from minigrid.minigrid_env import MiniGridEnv
 
+from environments.base import checked_action
 from environments.minigrid.encoding import BALL, GREY, NUM_ACTIONS, VIEW_SIZE
 from environments.minigrid.episode import draw_episode
 from environments.minigrid.expert import DONE, TOGGLE, bfs_expert_action, goal_cells, passable_of_grid
@@ -87,7 +88,7 @@ class ImpossiblyGoodEnv(MiniGridEnv):
 
     def step(self, action):
         # Checked first: Minigrid counts the step before it rejects an unknown action.
-        action = checked_action(action, self.episode_over)
+        action = checked_action(action, self.episode_over, NUM_ACTIONS)
         # Minigrid's step moves, picks up, drops, toggles, counts the step and flags the time limit.
         minigrid_obs, _, _, at_time_limit, info = super().step(action)
         terminated = action in (TOGGLE, DONE)
@@ -115,21 +116,6 @@ class ImpossiblyGoodEnv(MiniGridEnv):
             "expert": self.expert_action(),
             "step": int(self.step_count),
         }
-
-
-def checked_action(action, episode_over: bool) -> int:
-    """`action` as an int in 0..6; a ValueError (and no change to the env) for anything else."""
-    if episode_over:
-        raise ValueError("the episode is over (or was never started): call reset() before step()")
-    valid = f"an integer in 0..{NUM_ACTIONS - 1}"
-    integral = isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_))
-    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
-        integral, action = True, action.item()
-    if not integral:
-        raise ValueError(f"action must be {valid}, got {action!r} ({type(action).__name__})")
-    if not 0 <= action < NUM_ACTIONS:
-        raise ValueError(f"action must be {valid}, got {action}")
-    return int(action)
 
 
 def observation_space(max_steps: int) -> spaces.Dict:

@@ -22,7 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from environments.base import Seed, make_generator
+from environments.base import Seed, checked_actions, make_generator
 from environments.minigrid.encoding import (
     BALL, DOOR, DOOR_CLOSED, DOOR_OPEN, EMPTY, GREY, NUM_ACTIONS, WALL, goal_color_id, passable_of_encoding,
 )
@@ -37,23 +37,6 @@ _ACTION_COLUMN = np.array([0, 1, 2, STAY, STAY, STAY, STAY], dtype=np.int64)  # 
 _PATTERN_WEIGHTS = (1 << np.arange(9)).astype(np.int64)
 _EMPTY_CELL = np.array([EMPTY, 0, 0], dtype=np.uint8)
 _GOAL_COLOR_IDS = np.array([goal_color_id(0), goal_color_id(1)], dtype=np.uint8)  # red 0, blue 2
-
-
-def checked_actions(actions, num_envs: int) -> np.ndarray:
-    """`actions` as int64 (N,), checked before any env moves; a ValueError says what is valid."""
-    valid = f"an integer array of shape ({num_envs},) with values in 0..{NUM_ACTIONS - 1}"
-    try:
-        array = np.asarray(actions)
-    except ValueError:  # a ragged nesting
-        raise ValueError(f"actions must be {valid}, got {actions!r}") from None
-    if array.dtype.kind not in "iu":  # floats would be truncated, bools taken for 0 and 1
-        raise ValueError(f"actions must be {valid}, got dtype {array.dtype}")
-    if array.shape != (num_envs,):
-        raise ValueError(f"actions must be {valid}, got shape {array.shape}")
-    outside = array[(array < 0) | (array >= NUM_ACTIONS)]
-    if outside.size:
-        raise ValueError(f"actions must be {valid}, got {outside[0]}")
-    return array.astype(np.int64)
 
 
 class MinigridVecEnv:
@@ -89,7 +72,7 @@ class MinigridVecEnv:
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """One action per env (int64 (N,)); ended episodes restart in the same step (see the module)."""
-        actions = checked_actions(actions, self.num_envs)
+        actions = checked_actions(actions, self.num_envs, NUM_ACTIONS)
         front = self.tables.front_cell[self.pose]
         front_obj = self.cells[self._all, front, 0]
         self._apply_grid_actions(actions, front, front_obj)

@@ -8,8 +8,9 @@ checkpoints are left out here (evaluation is timed on its own, for the projectio
 Speed depends on how far training has gone, so timed windows follow a burn-in of updates (the
 full benchmark: 32). Within about 20 updates a third of Adam's first moments (those of units
 whose gradients went to zero) decay into float32 denormals and stay there; arithmetic on
-denormals is slow on x86, and an update gets about a fifth slower from then on. A run of 2^20
-frames spends almost all its updates past that point, so the burned-in speed is what projects.
+denormals is slow on x86 (an update gets a fifth to a third slower), so igx's workers, and these
+measurements, flush denormals to zero. A run of 2^20 frames spends almost all its updates past
+that point, so the burned-in speed is what projects.
 """
 
 from __future__ import annotations

@@ -83,6 +83,8 @@ class ExecutorKind(str, Enum):
 
 EXECUTOR_OPTION = typer.Option(ExecutorKind.local, "--executor", help="Where workers run: local processes, or one Ray task per batch on a Ray cluster (pip install 'igx\\[ray]').")
 RAY_ADDRESS_OPTION = typer.Option(None, "--ray-address", help="Ray cluster for --executor ray (auto, HOST:6379, ray://...); default $RAY_ADDRESS, else a local Ray started for this command.")
+JOBS_OPTION = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores).")
+THREADS_OPTION = typer.Option(1, "--threads-per-run", help="torch threads per worker process.")
 BATCH_SEEDS_OPTION = typer.Option(
     None, "--batch-seeds",
     help="Seeds of one group a worker trains together, in one stacked pass (results do not change). "
@@ -230,11 +232,11 @@ def run_command(
     sets: Optional[list[str]] = typer.Option(None, "--set", help="Override any configuration key: --set lr=5e-4 (repeatable)."),
     precision: Optional[Precision] = typer.Option(
         None, "--precision",
-        help="fp32 (default: the paper's numerics) or bf16: bf16 matrix products in the updates (AMX), "
-             "fused Adam; faster, not bit-faithful, its own group."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores)."),
+        help="fp32 (default) or bf16: the updates' matrix products in bf16 (fast on CPUs with AMX or "
+             "AVX-512 BF16); a different configuration, so a group of its own."),
+    jobs: Optional[int] = JOBS_OPTION,
     batch_seeds: Optional[int] = BATCH_SEEDS_OPTION,
-    threads_per_run: int = typer.Option(1, "--threads-per-run", help="torch threads per worker process."),
+    threads_per_run: int = THREADS_OPTION,
     executor: ExecutorKind = EXECUTOR_OPTION,
     ray_address: Optional[str] = RAY_ADDRESS_OPTION,
     cpus_per_run: Optional[float] = CPUS_PER_RUN_OPTION,
@@ -283,9 +285,9 @@ def enqueue(registry, target, resolved, seeds: int) -> list[str]:
 
 def resume_command(
     ids: Optional[list[str]] = typer.Argument(None, help="Run ids (or unique prefixes); default: every interrupted, failed or lost run."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores)."),
+    jobs: Optional[int] = JOBS_OPTION,
     batch_seeds: Optional[int] = BATCH_SEEDS_OPTION,
-    threads_per_run: int = typer.Option(1, "--threads-per-run", help="torch threads per worker process."),
+    threads_per_run: int = THREADS_OPTION,
     executor: ExecutorKind = EXECUTOR_OPTION,
     ray_address: Optional[str] = RAY_ADDRESS_OPTION,
     cpus_per_run: Optional[float] = CPUS_PER_RUN_OPTION,
