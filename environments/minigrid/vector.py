@@ -36,6 +36,7 @@ OBSERVATION_KEYS = ("image", "observed_color", "expert", "step")
 _ACTION_COLUMN = np.array([0, 1, 2, STAY, STAY, STAY, STAY], dtype=np.int64)  # next_pose column per action
 _PATTERN_WEIGHTS = (1 << np.arange(9)).astype(np.int64)
 _EMPTY_CELL = np.array([EMPTY, 0, 0], dtype=np.uint8)
+_STATE_ARRAYS = ("cells", "passable", "pose", "goal", "carrying", "step_count", "observed_color")  # per env
 _GOAL_COLOR_IDS = np.array([goal_color_id(0), goal_color_id(1)], dtype=np.uint8)  # red 0, blue 2
 
 
@@ -116,6 +117,39 @@ class MinigridVecEnv:
         for rng, rng_state in zip(self.rngs, state["rng_states"], strict=True):
             rng.bit_generator.state = rng_state
         self.layout[:] = [self.layouts.row_for(g, p) for g, p in zip(self.goal, self.passable)]
+
+    # -- several env sets stepped as one ---------------------------------------------------------------
+
+    @classmethod
+    def joining(cls, parts: Sequence["MinigridVecEnv"]) -> "MinigridVecEnv":
+        """An env set as large as `parts` together (one map), to step them all in one call: envs
+        never interact and each draws only from its own generator, so every env steps exactly as
+        it would in its own set. `join` takes the parts' state in, `split` gives it back."""
+        if len({part.map_id for part in parts}) != 1:
+            raise ValueError("only env sets of one map can be stepped as one")
+        return cls(parts[0].map_id, [0] * sum(part.num_envs for part in parts))
+
+    def join(self, parts: Sequence["MinigridVecEnv"]) -> None:
+        """Continue from the parts' state, in order; their generators (the objects) come along."""
+        rows = self._rows_of(parts)
+        self.rngs = [rng for part in parts for rng in part.rngs]
+        for part, part_rows in zip(parts, rows):
+            for name in _STATE_ARRAYS:
+                getattr(self, name)[part_rows] = getattr(part, name)
+        self.layout[:] = [self.layouts.row_for(g, p) for g, p in zip(self.goal, self.passable)]
+
+    def split(self, parts: Sequence["MinigridVecEnv"]) -> None:
+        """Hand the state back to the parts (the inverse of `join`)."""
+        for part, part_rows in zip(parts, self._rows_of(parts)):
+            for name in _STATE_ARRAYS:
+                getattr(part, name)[:] = getattr(self, name)[part_rows]
+            part.layout[:] = [part.layouts.row_for(g, p) for g, p in zip(part.goal, part.passable)]
+
+    def _rows_of(self, parts: Sequence["MinigridVecEnv"]) -> list[slice]:
+        ends = np.cumsum([0] + [part.num_envs for part in parts])
+        if ends[-1] != self.num_envs:
+            raise ValueError(f"parts of {ends[-1]} envs do not fill an env set of {self.num_envs}")
+        return [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
 
     # -- dynamics -------------------------------------------------------------------------------------
 

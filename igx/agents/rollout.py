@@ -94,9 +94,25 @@ class Forward:
     memory: torch.Tensor | None
 
 
+@dataclass
+class EnvStep:
+    """What a collection asks for between its forwards: its env set stepped with `actions`
+    (answered with the env's (obs, reward, terminated, truncated, info)); a group's env sets can
+    then be stepped as one."""
+
+    env: object
+    actions: np.ndarray
+
+
 def answer_directly(networks: dict[str, ActorCritic]):
-    """Answer a lone collection's requests by calling its networks one request at a time."""
-    return lambda request: networks[request.role].step(request.obs, request.memory)
+    """Answer a lone collection's requests one at a time: its networks, its env set."""
+
+    def answer(request):
+        if isinstance(request, EnvStep):
+            return request.env.step(request.actions)
+        return networks[request.role].step(request.obs, request.memory)
+
+    return answer
 
 
 def drive(collection, answer):
@@ -141,7 +157,7 @@ class Collector:
             if self.policy.peer_role is not None:  # recurrent: the trunk (and memory) is shared
                 peer_logits = (yield Forward(self.policy.peer_role, obs_t, self.memory))[0]
             actions, controlled = self.policy.act(obs_t, logits, generator, peer_logits)
-            next_obs, reward, terminated, truncated, info = self.env.step(actions.numpy())
+            next_obs, reward, terminated, truncated, info = yield EnvStep(self.env, actions.numpy())
             done = terminated | truncated
             next_obs_t = to_tensors(next_obs)
             next_memory = reset_memory(memory_after, done)

@@ -9,10 +9,12 @@ order it would alone. Recurrent networks (ViZDoom) learn one seed after another.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from igx.agents import stacked
 from igx.agents.batching import FlatBatches
+from igx.agents.rollout import EnvStep
 from igx.agents.terms import LOSS_TERMS, MinibatchView
 from igx.agents.trainer import Trainer, episode_metrics, flat, minibatch_records
 from igx.agents.weights import WEIGHTS, weighted_loss
@@ -47,29 +49,72 @@ def collect_together(trainers: list[Trainer], active: list[list]) -> list[list]:
     answer = GroupAnswer(trainers)
     rollouts: list[list] = [[] for _ in trainers]
     for position in range(len(active[0])):
-        collections = [streams[position].collector.collection(streams[position].stream.network, trainer.generator)
-                       for trainer, streams in zip(trainers, active)]
-        for mine, rollout in zip(rollouts, drive_together(collections, answer)):
+        states = [streams[position] for streams in active]
+        collections = [state.collector.collection(state.stream.network, trainer.generator)
+                       for trainer, state in zip(trainers, states)]
+        envs = GroupEnvs([state.collector.env for state in states])
+        try:
+            results = drive_together(collections, answer, envs)
+        finally:
+            envs.release()
+        for mine, rollout in zip(rollouts, results):
             mine.append(rollout)
     return rollouts
 
 
-def drive_together(collections: list, answer) -> list:
-    """Run collection coroutines side by side; each round's requests are answered in one call."""
+def drive_together(collections: list, answer, envs: "GroupEnvs") -> list:
+    """Run collection coroutines side by side. Forward requests are answered a round at a time;
+    env steps wait until every collection asks for one, then the env sets step as one."""
     results: list = [None] * len(collections)
-    requests = {}
-    for index, collection in enumerate(collections):
-        requests[index] = next(collection)
-    while requests:
-        answers = answer(requests)
-        following = {}
-        for index, reply in answers.items():
+    pending = {index: next(collection) for index, collection in enumerate(collections)}
+    while pending:
+        forwards = {i: r for i, r in pending.items() if not isinstance(r, EnvStep)}
+        replies = answer(forwards) if forwards else envs.step(pending)
+        for index, reply in replies.items():
             try:
-                following[index] = collections[index].send(reply)
+                pending[index] = collections[index].send(reply)
             except StopIteration as finished:
                 results[index] = finished.value
-        requests = following
+                del pending[index]
     return results
+
+
+class GroupEnvs:
+    """The env sets of a group's collections, stepped in one call where the env type can join
+    sets (`joining`/`join`/`split`, Minigrid) and every collection steps; else one by one. While
+    joined, the state lives in the joined set; `release` hands it back (before any checkpoint)."""
+
+    def __init__(self, envs: list):
+        self.envs = envs
+        self.joinable = len(envs) > 1 and hasattr(type(envs[0]), "joining") and len({type(e) for e in envs}) == 1
+        self.joined = None
+
+    def step(self, requests: dict) -> dict:
+        if not self.joinable or len(requests) != len(self.envs):
+            self.release()
+            return {i: r.env.step(r.actions) for i, r in requests.items()}
+        if self.joined is None:
+            self.joined = type(self.envs[0]).joining(self.envs)
+            self.joined.join(self.envs)
+        obs, reward, terminated, truncated, info = self.joined.step(np.concatenate([requests[i].actions for i in range(len(self.envs))]))
+        replies, start = {}, 0
+        for index, env in enumerate(self.envs):
+            rows = slice(start, start + env.num_envs)
+            start += env.num_envs
+            replies[index] = (rows_of_dict(obs, rows), reward[rows].copy(), terminated[rows].copy(),
+                              truncated[rows].copy(),
+                              {"final_obs": rows_of_dict(info["final_obs"], rows), "success": info["success"][rows].copy()})
+        return replies
+
+    def release(self) -> None:
+        if self.joined is not None:
+            self.joined.split(self.envs)
+            self.joined = None
+
+
+def rows_of_dict(arrays: dict, rows: slice) -> dict:
+    """One env set's rows, copies (a collection keeps them; they must not pin the joined arrays)."""
+    return {key: value[rows].copy() for key, value in arrays.items()}
 
 
 class GroupAnswer:
