@@ -112,31 +112,31 @@ def library_sections(timer: SectionTimer) -> Iterator[None]:
         timer.undo()
 
 
-def instrument_igx(timer: SectionTimer, trainer) -> None:
-    """Wrap one Trainer's update pieces (its instances; the group functions and loss-term table
-    of this process)."""
+def instrument_igx(timer: SectionTimer, trainers: list) -> None:
+    """Wrap the update pieces of trainers stepped together (one: a lone run): the group functions,
+    the trainers' instances, and the loss-term table of this process."""
     from igx.agents import rollout, stacked, terms, together, weights
 
-    timer.patch(trainer, "update", "update")
-    timer.patch(trainer, "advantages", "advantages")
-    timer.patch(trainer, "optimise", "optimise")  # recurrent networks
+    timer.patch(together, "update_together", "update")
     timer.patch(together, "optimise_stacked", "optimise")
     timer.patch(together, "collect_together", "collect")
     timer.patch(together.GroupAnswer, "__call__", "forward")
-    for network in trainer.networks.values():
-        timer.patch(network, "forward", "forward")
-        timer.patch(network, "outputs", "forward")
-    for state in trainer.streams:
-        collector = state.collector
-        timer.patch(collector.env, "step", "env_step")
-        timer.patch(collector.policy, "act", "act")
-        timer.patch(collector, "track_episodes", "track_episodes")
+    timer.patch(together.GroupEnvs, "step", "env_step")  # a group's env sets, joined or one by one
     timer.patch(stacked.StackedAdam, "step", "adam_step")
     timer.patch(rollout, "pick", "log_prob")
     timer.patch(rollout, "to_tensors", "to_tensors")
     timer.patch(together, "weighted_loss", "weighted_loss")
     timer.patch_table(terms.LOSS_TERMS, "loss_terms")
     timer.patch_table(weights.WEIGHTS, "loss_weights")
+    for trainer in trainers:
+        timer.patch(trainer, "advantages", "advantages")
+        timer.patch(trainer, "optimise", "optimise")  # recurrent networks
+        for network in trainer.networks.values():
+            timer.patch(network, "forward", "forward")
+            timer.patch(network, "outputs", "forward")
+        for state in trainer.streams:
+            timer.patch(state.collector.policy, "act", "act")
+            timer.patch(state.collector, "track_episodes", "track_episodes")
 
 
 def instrument_sb3(timer: SectionTimer, model) -> None:

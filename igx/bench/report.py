@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 SHARE_COLUMNS = ("optimise", "advantages", "env_step", "acting", "collect_other", "other")
-SHARE_ROWS = (("ppo_igx", "PPO, igx"), ("ppo_sb3", "PPO, SB3"), ("elf_igx", "ELF, igx"))
+SHARE_ROWS = (("ppo_igx", "PPO, igx"), ("ppo_igx_grouped_10", "PPO, igx, 10 seeds"), ("ppo_sb3", "PPO, SB3"),
+              ("elf_igx", "ELF, igx"))
 
 
 def header(summary: dict) -> list[str]:
@@ -71,10 +72,10 @@ def bf16_rows(summary: dict) -> list[tuple]:
 def shares_section(shares: dict) -> list[str]:
     lines = ["", "Share of wall time per update, median window of instrumented runs (acting: network forward, "
              "sampling, log-probs while collecting; other: what no wrapped call covers)",
-             f"  {'':<10}" + "".join(f"{c:>14}" for c in SHARE_COLUMNS) + f"{'ms/update':>11}"]
+             f"  {'':<18}" + "".join(f"{c:>14}" for c in SHARE_COLUMNS) + f"{'ms/update':>11}"]
     for key, title in SHARE_ROWS:
         row = shares[key]
-        lines.append(f"  {title:<10}" + "".join(f"{100 * row['shares'][c]:>13.1f}%" for c in SHARE_COLUMNS)
+        lines.append(f"  {title:<18}" + "".join(f"{100 * row['shares'][c]:>13.1f}%" for c in SHARE_COLUMNS)
                      + f"{row['wall_ms_per_update']:>11.1f}")
     return lines
 

@@ -94,6 +94,8 @@ def plan(options: BenchOptions) -> list[Measurement]:
                     "time shares, PPO, Stable-Baselines3"),
         Measurement("profile/elf/igx", "igx_profile", {"algo": "elf", **window},
                     "time shares, ELF, igx"),
+        Measurement("profile/ppo/igx_grouped", "igx_profile", {"algo": "ppo", "seeds": GROUP_SEEDS, **window},
+                    f"time shares, PPO, igx, {GROUP_SEEDS} seeds together (a worker's default batch)"),
         Measurement("evaluation", "igx_evaluation", {"repeats": options.repeats}, "one evaluation (512 episodes)"),
     ]
     if options.bf16:

@@ -88,8 +88,9 @@ def precision_summary(options: BenchOptions) -> dict:
 
 
 def time_shares(results: dict[str, dict]) -> dict:
-    labels = {"ppo_igx": "profile/ppo/igx", "ppo_sb3": "profile/ppo/sb3", "elf_igx": "profile/elf/igx"}
-    return {name: {k: v for k, v in results[label].items() if k not in ("process", "algo")}
+    labels = {"ppo_igx": "profile/ppo/igx", f"ppo_igx_grouped_{GROUP_SEEDS}": "profile/ppo/igx_grouped",
+              "ppo_sb3": "profile/ppo/sb3", "elf_igx": "profile/elf/igx"}
+    return {name: {k: v for k, v in results[label].items() if k not in ("process", "algo", "seeds", "precision")}
             for name, label in labels.items()}
 
 
@@ -161,6 +162,7 @@ def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
         "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "pinned_core": options.core,
         "usable_cores": len(usable_cores()), "machine_cores": os.cpu_count(),
         "one_measurement_at_a_time": True,
+        "flush_denormal": {"igx": True, "sb3": False},  # igx's children run as its workers do
     }
 
 

@@ -69,13 +69,17 @@ def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, bu
             "frames_per_update": frames_per_update, "burn_in_updates": burn_in}
 
 
-def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int, precision: str = "fp32") -> dict:
-    """Time shares of one run's updates, and ms per update of every instrumented section."""
-    trainer = build_trainers(algo, 1, precision)[0]
-    run_steps(trainer.update, max(burn_in, 1))  # untimed: burn-in, or at least a warm-up
+def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int, precision: str = "fp32",
+                         seeds: int = 1) -> dict:
+    """Time shares of the updates of one run (or of `seeds` trained together, as a worker's batch),
+    and ms per update of every instrumented section."""
+    trainers = build_trainers(algo, seeds, precision)
+    step = lambda: lockstep_update(trainers)  # noqa: E731
+    run_steps(step, max(burn_in, 1))  # untimed: burn-in, or at least a warm-up
     timer = SectionTimer()
-    instrument_igx(timer, trainer)
-    return {"algo": algo, **profiled_windows(timer, trainer.update, seconds, repeats, IGX_SHARES)}
+    instrument_igx(timer, trainers)
+    return {"algo": algo, "seeds": seeds, "precision": precision,
+            **profiled_windows(timer, step, seconds, repeats, IGX_SHARES)}
 
 
 def never_ending_copy(network):

@@ -53,7 +53,7 @@ def test_env_steps_and_memory_are_positive(bench):
 
 
 def test_time_shares_cover_the_wall_time(bench):
-    for name in ("ppo_igx", "ppo_sb3", "elf_igx"):
+    for name in ("ppo_igx", "ppo_igx_grouped_10", "ppo_sb3", "elf_igx"):
         shares = bench["time_shares"][name]["shares"]
         assert {"optimise", "env_step", "acting", "other"} <= set(shares)
         assert all(math.isfinite(s) and s >= 0 for s in shares.values())
