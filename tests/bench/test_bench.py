@@ -157,3 +157,15 @@ def test_sb3_policy_is_igx_network():
     ours, theirs = igx_outputs(network, obs), sb3_outputs(model.policy, obs)
     torch.testing.assert_close(theirs[0], ours[0])
     torch.testing.assert_close(theirs[1], ours[1])
+
+
+@pytest.mark.slow
+def test_vizdoom_bench_reports_env_and_elf_figures():
+    """`igx bench --vizdoom --quick`: ViZDoom's env steps/s per core and ELF's frames/s, one worker
+    and one per core side by side (about three minutes: an ELF update is 4,096 recurrent frames)."""
+    doom = igx_json("bench", "--vizdoom", "--quick", "--json")["vizdoom"]
+    assert doom["env_id"] == "monster_room_1" and doom["elf_frames_per_update"] == 4096
+    assert positive_finite(doom["env_steps_per_s_per_core"]) and positive_finite(doom["elf_one_worker_fps"])
+    assert len(doom["elf_workers_fps_each"]) == doom["elf_workers"] >= 1
+    assert all(positive_finite(f) for f in doom["elf_workers_fps_each"])
+    assert doom["elf_workers_fps_total"] == pytest.approx(sum(doom["elf_workers_fps_each"]))
