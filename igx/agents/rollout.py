@@ -104,27 +104,6 @@ class EnvStep:
     actions: np.ndarray
 
 
-def answer_directly(networks: dict[str, ActorCritic]):
-    """Answer a lone collection's requests one at a time: its networks, its env set."""
-
-    def answer(request):
-        if isinstance(request, EnvStep):
-            return request.env.step(request.actions)
-        return networks[request.role].step(request.obs, request.memory)
-
-    return answer
-
-
-def drive(collection, answer):
-    """Run one collection coroutine to its end, answering each request with `answer`."""
-    try:
-        request = next(collection)
-        while True:
-            request = collection.send(answer(request))
-    except StopIteration as finished:
-        return finished.value
-
-
 class Collector:
     """Owns one vectorised env set, its current observation and the stream's data policy."""
 
@@ -139,13 +118,10 @@ class Collector:
         self.starts = torch.ones(n, dtype=torch.bool)  # does the current observation begin an episode?
         self.memory = memory  # recurrent nets: memory fed with the current observation
 
-    def collect(self, networks: dict[str, ActorCritic], role: str, generator: torch.Generator) -> Rollout:
-        """One rollout acting with `networks[role]` (and the policy's peer), requests answered directly."""
-        return drive(self.collection(role, generator), answer_directly(networks))
-
     @torch.no_grad()
     def collection(self, role: str, generator: torch.Generator):
-        """The rollout as a coroutine: yields Forward requests, is sent their answers, returns the Rollout."""
+        """The rollout as a coroutine: yields Forward and EnvStep requests, is sent their answers,
+        returns the Rollout (driven by `igx.agents.together.collect_together`)."""
         records: dict[str, list] = {k: [] for k in STEP_RECORDS}
         finished: dict[str, list] = {"returns": [], "lengths": [], "successes": []}
         truncations = []

@@ -121,7 +121,7 @@ class StackedAdam:
     `torch.optim.Adam` (so checkpoints keep the per-run format, and a run can leave the group)."""
 
     def __init__(self, optimizers: list[torch.optim.Optimizer], networks: list[nn.Module], params: Params):
-        self.optimizers, self.networks = optimizers, networks
+        self.params = params
         self.transposed = linear_weights(networks[0])
         group = optimizers[0].param_groups[0]
         settings = {"lr": group["lr"], "betas": group["betas"], "eps": group["eps"]}
@@ -129,22 +129,26 @@ class StackedAdam:
         # differently, so it only takes tensors whose per-seed size is a whole number of vectors
         # (16 floats): then no seed's elements move between vector and scalar code with the stack
         # size. The few small rest (head biases) take Adam's plain elementwise form.
-        fused = [p for p in params.values() if p[0].numel() % FUSED_ALIGNMENT == 0]
-        plain = [p for p in params.values() if p[0].numel() % FUSED_ALIGNMENT != 0]
-        self.parts = [torch.optim.Adam(fused, fused=True, **settings)] if fused else []
-        self.parts += [torch.optim.Adam(plain, foreach=False, **settings)] if plain else []
+        fused = {n: p for n, p in params.items() if p[0].numel() % FUSED_ALIGNMENT == 0}
+        plain = {n: p for n, p in params.items() if n not in fused}
+        self.parts = [torch.optim.Adam(list(fused.values()), fused=True, **settings)] if fused else []
+        self.parts += [torch.optim.Adam(list(plain.values()), foreach=False, **settings)] if plain else []
+        owner = {n: self.parts[0 if n in fused else -1] for n in params}
+        named = [dict(net.named_parameters()) for net in networks]
+        # per parameter name: each seed's own Adam state, and the stacked one the step updates
+        self.members = {name: [self.member_state(opt, own[name]) for opt, own in zip(optimizers, named)]
+                        for name in params}
+        self.states = {}
         for name, stacked in params.items():
-            states = [self.member_state(opt, dict(net.named_parameters())[name])
-                      for opt, net in zip(optimizers, networks)]
+            states = self.members[name]
             steps = {float(state["step"]) for state in states}
             if len(steps) != 1:
                 raise RuntimeError(f"seeds of one group at different Adam steps for {name}: {sorted(steps)}")
-            self.part_of(stacked).state[stacked] = {
+            self.states[name] = owner[name].state[stacked] = {
                 "step": torch.tensor(steps.pop(), dtype=torch.float32),
                 "exp_avg": to_stacked(name, [state["exp_avg"] for state in states], self.transposed),
                 "exp_avg_sq": to_stacked(name, [state["exp_avg_sq"] for state in states], self.transposed),
             }
-        self.params = params
 
     @staticmethod
     def member_state(optimizer: torch.optim.Optimizer, parameter: torch.Tensor) -> dict:
@@ -154,9 +158,6 @@ class StackedAdam:
                          exp_avg=torch.zeros_like(parameter, memory_format=torch.preserve_format),
                          exp_avg_sq=torch.zeros_like(parameter, memory_format=torch.preserve_format))
         return state
-
-    def part_of(self, stacked: torch.Tensor) -> torch.optim.Optimizer:
-        return next(part for part in self.parts if any(p is stacked for p in part.param_groups[0]["params"]))
 
     def step(self, grads: list[torch.Tensor | None]) -> None:
         for stacked, grad in zip(self.params.values(), grads):
@@ -168,10 +169,8 @@ class StackedAdam:
 
     @torch.no_grad()
     def write_back(self) -> None:
-        for name, stacked in self.params.items():
-            state = self.part_of(stacked).state[stacked]
-            for s, (opt, net) in enumerate(zip(self.optimizers, self.networks)):
-                member = opt.state[dict(net.named_parameters())[name]]
+        for name, state in self.states.items():
+            for s, member in enumerate(self.members[name]):
                 member["step"] = state["step"].clone()
                 member["exp_avg"].copy_(from_stacked(name, state["exp_avg"], s, self.transposed))
                 member["exp_avg_sq"].copy_(from_stacked(name, state["exp_avg_sq"], s, self.transposed))

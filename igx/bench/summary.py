@@ -162,7 +162,7 @@ def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
         "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "pinned_core": options.core,
         "usable_cores": len(usable_cores()), "machine_cores": os.cpu_count(),
         "one_measurement_at_a_time": True,
-        "flush_denormal": {"igx": True, "sb3": False},  # igx's children run as its workers do
+        "flush_denormal": {label: r["process"]["flush_denormal"] for label, r in results.items()},
     }
 
 

@@ -11,6 +11,7 @@ from igx.agents import spec
 from igx.agents.batching import make_batches
 from igx.agents.config import resolve
 from igx.agents.recurrent import RecurrentActorCritic
+from igx.agents.together import collect_together
 from igx.agents.trainer import Trainer
 
 TINY = {"frames": 128, "eval_every": 64, "eval_episodes": 2, "eval_pool": 2, "num_envs": 2, "steps_per_env": 32,
@@ -26,7 +27,7 @@ def test_sequences_recompute_the_collected_outputs_exactly():
     try:
         state = trainer.streams[0]
         network = trainer.networks["policy"]
-        rollout = state.collector.collect(trainer.networks, "policy", trainer.generator)
+        rollout = collect_together([trainer], [[state]])[0][0]
         assert rollout.starts[0].all() and rollout.memory.shape == (32, 2, RecurrentActorCritic.memory_size)
         batches = make_batches(network, rollout, 16, 8)
         obs = {k: v.reshape(-1, *v.shape[2:]) for k, v in rollout.obs.items()}
