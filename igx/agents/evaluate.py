@@ -1,6 +1,7 @@
 """Evaluation: fresh evaluation envs, a fixed number of whole episodes each, sampled actions.
 
-decisions.md: no bias toward short episodes and no discarded episodes. Minigrid and the graph
+decisions.md: no bias toward short episodes and no discarded episodes. Each step computes the
+policy once per distinct observation (see `policy_logits`); the sampled actions are drawn per env. Minigrid and the graph
 examples run one env per episode (512 envs, one episode each); ViZDoom runs a pool of 16 engines
 for 8 episodes each (128 engines in one process would not fit), which keeps both properties: every
 env contributes the same number of complete episodes. The evaluator has its own env pool (env j
@@ -30,6 +31,18 @@ class EvalResult:
     episodes: int
 
 
+def policy_logits(network, obs: dict[str, np.ndarray], memory: torch.Tensor | None):
+    """(logits, memory after) of the rows of `obs`. A feed-forward network runs its policy head
+    only (nothing else is read) and once per distinct input: a Minigrid batch of 512 envs shows
+    about 60-180 distinct 3x3 views at a time, so evaluation costs a fraction of the batch."""
+    if memory is not None or getattr(network, "recurrent", False):
+        logits, _, _, memory_after = network.step(to_tensors(obs), memory)
+        return logits, memory_after
+    _, first, inverse = np.unique(network.input_keys(obs), return_index=True, return_inverse=True)
+    distinct = network.policy_logits(to_tensors({k: v[first] for k, v in obs.items()}))
+    return distinct[torch.from_numpy(inverse.reshape(-1))], None
+
+
 @torch.no_grad()
 def evaluate(network: ActorCritic, env, generator: torch.Generator, frames: int, episodes: int | None = None) -> EvalResult:
     """`episodes` episodes on `env`'s N envs, episodes / N each (N = episodes by default)."""
@@ -43,8 +56,8 @@ def evaluate(network: ActorCritic, env, generator: torch.Generator, frames: int,
         active = remaining > 0
         rows = np.flatnonzero(active)
         actions = np.zeros(n, dtype=np.int64)
-        logits, _, _, memory_after = network.step(to_tensors({k: v[rows] for k, v in obs.items()}),
-                                                  None if memory is None else memory[rows])
+        logits, memory_after = policy_logits(network, {k: v[rows] for k, v in obs.items()},
+                                             None if memory is None else memory[rows])
         actions[rows] = sample_actions(logits, generator).numpy()
         obs, reward, terminated, truncated, info = env.step(actions)
         running_return[active] += reward[active]

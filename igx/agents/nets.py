@@ -6,6 +6,7 @@ the privileged ``expert`` key: the learner sees only what the paper's agent sees
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -60,6 +61,15 @@ class ActorCritic(nn.Module):
         aux = self.aux_policy_head(z) if self.aux_policy_head is not None else None
         return self.policy_head(z), self.value_head(z).squeeze(-1), aux
 
+    def policy_logits(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The policy head alone: what acting without learning (evaluation) needs."""
+        return self.policy_head(self.features(obs))
+
+    def input_keys(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """One int64 per row that is equal exactly where the rows' inputs to the network are:
+        rows with equal keys get equal outputs, so a batch can be computed once per distinct key."""
+        raise NotImplementedError
+
     def stacked_features(self, params: stacked.Params, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         raise NotImplementedError
 
@@ -108,6 +118,14 @@ class MinigridActorCritic(ActorCritic):
         cells = cells + self.memory_embedding(obs["observed_color"].long()).unsqueeze(1)
         return self.trunk(cells.reshape(batch, VIEW_CELLS * EMBED_DIM))
 
+    def input_keys(self, obs):
+        """The view's object and colour ids (the state channel is not read) and the remembered
+        colour, as digits of one number: 66^9 * 6 < 2^63."""
+        image = obs["image"].astype(np.int64)
+        cells = (image[..., 0] * NUM_COLOR_IDS + image[..., 1]).reshape(len(image), VIEW_CELLS)
+        base = NUM_OBJECT_IDS * NUM_COLOR_IDS
+        return cells @ base ** np.arange(VIEW_CELLS, dtype=np.int64) + obs["observed_color"].astype(np.int64) * base ** VIEW_CELLS
+
     def stacked_features(self, params, obs):
         image = obs["image"].long()  # (S, B, view_x, view_y, channel)
         seeds, batch = image.shape[:2]
@@ -139,6 +157,9 @@ class GraphActorCritic(ActorCritic):
 
     def features(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         return self.trunk(self.one_hot(obs))
+
+    def input_keys(self, obs):
+        return obs["node"].astype(np.int64) * self.KNOWLEDGE_VALUES + obs["knowledge"].astype(np.int64)
 
     def stacked_features(self, params, obs):
         return stacked.apply(self.trunk, params, "trunk.", self.one_hot(obs))
