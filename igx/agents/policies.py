@@ -13,7 +13,7 @@ from collections import deque
 import numpy as np
 import torch
 
-from igx.agents.sampling import sample_actions
+from igx.agents.sampling import sample_seeds
 
 HORIZON_EPISODES = 16  # decisions.md: H is the mean of the last 16 explorer episodes finished
 
@@ -24,8 +24,16 @@ class LearnerPolicy:
     def act(self, obs: dict[str, torch.Tensor], logits: torch.Tensor, generator: torch.Generator,
             peer_logits: torch.Tensor | None = None):
         """(actions, controlled) from the stream's own logits (and the peer's, where it needs them)."""
-        actions = sample_actions(logits, generator)
-        return actions, torch.ones_like(actions, dtype=torch.bool)
+        actions, controlled = type(self).act_seeds([self], {k: v.unsqueeze(0) for k, v in obs.items()},
+                                                   logits.unsqueeze(0), [generator],
+                                                   None if peer_logits is None else peer_logits.unsqueeze(0))
+        return actions[0], controlled[0]
+
+    @staticmethod
+    def act_seeds(policies: list, obs: dict[str, torch.Tensor], logits: torch.Tensor,
+                  generators: list[torch.Generator], peer_logits: torch.Tensor | None = None):
+        """`act` for S seeds' policies of this type at once: (S, N, ...) in, (S, N) out."""
+        return sample_seeds(logits, generators), torch.ones(logits.shape[:2], dtype=torch.bool)
 
     def episodes_ended(self, done: np.ndarray, generator: torch.Generator) -> None:
         pass
@@ -41,7 +49,8 @@ class LearnerPolicy:
 
 
 class ExpertPolicy(LearnerPolicy):
-    def act(self, obs, logits, generator, peer_logits=None):
+    @staticmethod
+    def act_seeds(policies, obs, logits, generators, peer_logits=None):
         actions = obs["expert"].long()
         return actions, torch.zeros_like(actions, dtype=torch.bool)
 
@@ -67,10 +76,12 @@ class SwitchPolicy(LearnerPolicy):
         if len(rows):
             self.switch_at[rows] = torch.randint(0, self.horizon, (len(rows),), generator=generator)
 
-    def act(self, obs, logits, generator, peer_logits=None):
-        controlled = obs["step"].long() >= self.switch_at
+    @staticmethod
+    def act_seeds(policies, obs, logits, generators, peer_logits=None):
+        switch_at = torch.stack([policy.switch_at for policy in policies])
+        controlled = obs["step"].long() >= switch_at
         mixed = torch.where(controlled.unsqueeze(-1), logits, peer_logits)
-        return sample_actions(mixed, generator), controlled
+        return sample_seeds(mixed, generators), controlled
 
     def episodes_ended(self, done, generator):
         self.draw(done, generator)

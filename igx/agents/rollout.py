@@ -160,17 +160,9 @@ class Collector:
 
     def assemble(self, records, last_obs, truncations, finished, first_memory) -> Rollout:
         stacked = {k: torch.stack(v) for k, v in records.items() if k not in ("obs", "memory")}
-        stacked_obs = {k: torch.stack([o[k] for o in records["obs"]]) for k in last_obs}
-        memory = torch.stack(records["memory"]) if first_memory is not None else None
-        return Rollout(
-            obs=stacked_obs, actions=stacked["actions"], log_probs=stacked["log_probs"], values=stacked["values"],
-            next_values=stacked["next_values"], env_rewards=stacked["rewards"], terminated=stacked["terminated"],
-            truncated=stacked["truncated"], expert=stacked_obs["expert"].long(),
-            expert_log_prob=stacked["expert_log_prob"], controlled=stacked["controlled"], last_obs=last_obs,
-            truncations=truncations, starts=stacked["starts"], memory=memory, first_memory=first_memory,
-            episode_returns=finished["returns"], episode_lengths=finished["lengths"],
-            episode_successes=finished["successes"],
-        )
+        stacked["obs"] = {k: torch.stack([o[k] for o in records["obs"]]) for k in last_obs}
+        stacked["memory"] = torch.stack(records["memory"]) if first_memory is not None else None
+        return build_rollout(stacked, last_obs, truncations, finished, first_memory)
 
     def track_episodes(self, reward, done, info, finished) -> None:
         self.running_return += reward
@@ -201,6 +193,19 @@ class Collector:
         self.policy.load_state_dict(state.get("policy", {}))
         self.starts = state["starts"].clone()
         self.memory = state["memory"].clone() if state["memory"] is not None else None
+
+
+def build_rollout(stacked: dict, last_obs, truncations, finished, first_memory=None) -> Rollout:
+    """A Rollout from the step records stacked along time ((T, N, ...); "obs" a dict of them)."""
+    return Rollout(
+        obs=stacked["obs"], actions=stacked["actions"], log_probs=stacked["log_probs"], values=stacked["values"],
+        next_values=stacked["next_values"], env_rewards=stacked["rewards"], terminated=stacked["terminated"],
+        truncated=stacked["truncated"], expert=stacked["obs"]["expert"].long(),
+        expert_log_prob=stacked["expert_log_prob"], controlled=stacked["controlled"], last_obs=last_obs,
+        truncations=truncations, starts=stacked["starts"], memory=stacked.get("memory"), first_memory=first_memory,
+        episode_returns=finished["returns"], episode_lengths=finished["lengths"],
+        episode_successes=finished["successes"],
+    )
 
 
 def pick(log_probs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

@@ -116,6 +116,20 @@ def precision_context(precision: str):
     return contextlib.nullcontext()
 
 
+def for_acting(params: Params, network: nn.Module, precision: str) -> Params:
+    """Stacked parameters for gradient-free passes under `precision`: in bf16, the Linear weights
+    and biases cast to bf16 once, the values autocast would make of them on every call.
+
+    Acting multiplies a few rows per seed, so its products are bound by reading the weights; half
+    the bytes, cast once, is what makes bf16 acting faster than fp32 (autocast's per-call casts
+    made it slower). Embedding tables stay fp32, as autocast leaves them.
+    """
+    if precision != "bf16":
+        return params
+    linear = {prefix for prefix, module in network.named_modules() if isinstance(module, nn.Linear)}
+    return {name: value.bfloat16() if name.rsplit(".", 1)[0] in linear else value for name, value in params.items()}
+
+
 class StackedAdam:
     """Adam over stacked parameters, its moments gathered from and returned to each seed's own
     `torch.optim.Adam` (so checkpoints keep the per-run format, and a run can leave the group)."""

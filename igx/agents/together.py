@@ -14,6 +14,7 @@ import torch
 
 from igx.agents import stacked
 from igx.agents.batching import FlatBatches
+from igx.agents.group_rollout import SeedsForward, collect_seeds
 from igx.agents.rollout import EnvStep
 from igx.agents.terms import LOSS_TERMS, MinibatchView
 from igx.agents.trainer import Trainer, episode_metrics, flat, minibatch_records
@@ -44,17 +45,22 @@ def update_together(trainers: list[Trainer]) -> list[dict[str, float]]:
 
 def collect_together(trainers: list[Trainer], active: list[list]) -> list[list]:
     """Each trainer's rollouts of its active streams. A trainer's streams collect one after the
-    other (they draw from its one generator, in table order); the trainers collect in lockstep,
-    every round of their requests answered together."""
+    other (they draw from its one generator, in table order); the trainers collect in lockstep:
+    feed-forward networks as one (S, N) batch (`igx.agents.group_rollout`), recurrent ones as
+    coroutines whose every round of requests is answered together."""
     answer = GroupAnswer(trainers)
     rollouts: list[list] = [[] for _ in trainers]
     for position in range(len(active[0])):
         states = [streams[position] for streams in active]
-        collections = [state.collector.collection(state.stream.network, trainer.generator)
-                       for trainer, state in zip(trainers, states)]
+        role = states[0].stream.network
         envs = GroupEnvs([state.collector.env for state in states])
         try:
-            results = drive_together(collections, answer, envs)
+            if getattr(trainers[0].networks[role], "stackable", False):
+                results = collect_seeds([state.collector for state in states], role,
+                                        [trainer.generator for trainer in trainers], answer, envs.step_seeds)
+            else:
+                collections = [state.collector.collection(role, trainer.generator) for trainer, state in zip(trainers, states)]
+                results = drive_together(collections, answer, envs)
         finally:
             envs.release()
         for mine, rollout in zip(rollouts, results):
@@ -63,8 +69,8 @@ def collect_together(trainers: list[Trainer], active: list[list]) -> list[list]:
 
 
 def drive_together(collections: list, answer, envs: "GroupEnvs") -> list:
-    """Run collection coroutines side by side. Forward requests are answered a round at a time;
-    env steps wait until every collection asks for one, then the env sets step as one."""
+    """Run collection coroutines side by side: forward requests are answered a round at a time,
+    env steps once every collection asks for one."""
     results: list = [None] * len(collections)
     pending = {index: next(collection) for index, collection in enumerate(collections)}
     while pending:
@@ -80,9 +86,10 @@ def drive_together(collections: list, answer, envs: "GroupEnvs") -> list:
 
 
 class GroupEnvs:
-    """The env sets of a group's collections, stepped in one call where the env type can join
-    sets (`joining`/`join`/`split`, Minigrid) and every collection steps; else one by one. While
-    joined, the state lives in the joined set; `release` hands it back (before any checkpoint)."""
+    """The env sets of a group's collections. The (S, N) collection steps them in one call where
+    the env type can join sets (`joining`/`join`/`split`, Minigrid), else one by one; while
+    joined, the state lives in the joined set and `release` hands it back (before any checkpoint).
+    Coroutine collections (recurrent networks) step their own sets."""
 
     def __init__(self, envs: list):
         self.envs = envs
@@ -90,21 +97,20 @@ class GroupEnvs:
         self.joined = None
 
     def step(self, requests: dict) -> dict:
-        if not self.joinable or len(requests) != len(self.envs):
-            self.release()
-            return {i: r.env.step(r.actions) for i, r in requests.items()}
-        if self.joined is None:
-            self.joined = type(self.envs[0]).joining(self.envs)
-            self.joined.join(self.envs)
-        obs, reward, terminated, truncated, info = self.joined.step(np.concatenate([requests[i].actions for i in range(len(self.envs))]))
-        replies, start = {}, 0
-        for index, env in enumerate(self.envs):
-            rows = slice(start, start + env.num_envs)
-            start += env.num_envs
-            replies[index] = (rows_of_dict(obs, rows), reward[rows].copy(), terminated[rows].copy(),
-                              truncated[rows].copy(),
-                              {"final_obs": rows_of_dict(info["final_obs"], rows), "success": info["success"][rows].copy()})
-        return replies
+        """Coroutine requests: each env set stepped with its own actions."""
+        return {i: r.env.step(r.actions) for i, r in requests.items()}
+
+    def step_seeds(self, actions: np.ndarray) -> tuple:
+        """Every env set stepped with its row of `actions` (S, N): the answers stacked (S, N, ...)."""
+        if self.joinable:
+            if self.joined is None:
+                self.joined = type(self.envs[0]).joining(self.envs)
+                self.joined.join(self.envs)
+            return by_seed(self.joined.step(actions.reshape(-1)), len(self.envs))
+        answers = [env.step(row) for env, row in zip(self.envs, actions)]
+        obs, reward, terminated, truncated, info = zip(*answers)
+        return (stack_dicts(obs), np.stack(reward), np.stack(terminated), np.stack(truncated),
+                {"final_obs": stack_dicts([i["final_obs"] for i in info]), "success": np.stack([i["success"] for i in info])})
 
     def release(self) -> None:
         if self.joined is not None:
@@ -112,48 +118,56 @@ class GroupEnvs:
             self.joined = None
 
 
-def rows_of_dict(arrays: dict, rows: slice) -> dict:
-    """One env set's rows, copies (a collection keeps them; they must not pin the joined arrays)."""
-    return {key: value[rows].copy() for key, value in arrays.items()}
+def by_seed(answer: tuple, seeds: int) -> tuple:
+    """A joined env set's step answer, (S*N, ...) arrays, viewed as (S, N, ...) (no copies: the
+    env's step returns new arrays every call)."""
+    obs, reward, terminated, truncated, info = answer
+
+    def split(array: np.ndarray) -> np.ndarray:
+        return array.reshape(seeds, -1, *array.shape[1:])
+
+    return ({k: split(v) for k, v in obs.items()}, split(reward), split(terminated), split(truncated),
+            {"final_obs": {k: split(v) for k, v in info["final_obs"].items()}, "success": split(info["success"])})
 
 
-class GroupAnswer:
-    """Answers collection requests of a group's trainers: stackable networks in one stacked pass
-    per round where every seed asks the same network for the same number of rows (the main
-    forward of every step); anything else (a few truncated envs, recurrent networks) per seed.
-    Parameters are stacked once per update: nothing learns while the group collects."""
+def stack_dicts(per_seed: list[dict]) -> dict:
+    return {key: np.stack([d[key] for d in per_seed]) for key in per_seed[0]}
+
+
+class GroupAnswer(SeedsForward):
+    """Answers a group's collection: stackable networks in one stacked pass for all seeds (a
+    seed's own stack of one for its few truncated envs); recurrent networks' coroutine requests
+    seed by seed. Parameters are stacked once per update (nothing learns while the group
+    collects), in bf16 runs with their Linear layers cast to bf16 once (`stacked.for_acting`)."""
 
     def __init__(self, trainers: list[Trainer]):
         self.trainers = trainers
+        self.precision = str(trainers[0].config.get("precision", "fp32"))
         self.stacks: dict[str, stacked.Params] = {}
 
     def params(self, role: str) -> stacked.Params:
         if role not in self.stacks:
-            self.stacks[role] = stacked.stack_parameters([t.networks[role] for t in self.trainers], trainable=False)
+            networks = [t.networks[role] for t in self.trainers]
+            self.stacks[role] = stacked.for_acting(stacked.stack_parameters(networks, trainable=False),
+                                                   networks[0], self.precision)
         return self.stacks[role]
 
     def __call__(self, requests: dict) -> dict:
-        shapes = {(request.role, rows_of(request)) for request in requests.values()}
-        network = self.trainers[0].networks[next(iter(requests.values())).role]
-        if not getattr(network, "stackable", False):
-            return {i: self.trainers[i].networks[r.role].step(r.obs, r.memory) for i, r in requests.items()}
-        if len(shapes) == 1 and len(requests) == len(self.trainers):
-            return self.stacked(list(requests), requests, self.params(shapes.pop()[0]))
-        replies = {}
-        for index, request in requests.items():
-            params = {k: v[index:index + 1] for k, v in self.params(request.role).items()}
-            replies.update(self.stacked([index], requests, params))
-        return replies
+        """Coroutine requests (recurrent networks): each seed's own network, with its memory."""
+        return {i: self.trainers[i].networks[r.role].step(r.obs, r.memory) for i, r in requests.items()}
 
-    def stacked(self, indices: list[int], requests: dict, params: stacked.Params) -> dict:
-        first = requests[indices[0]]
-        obs = {key: torch.stack([requests[i].obs[key] for i in indices]) for key in first.obs}
-        logits, values, aux = self.trainers[indices[0]].networks[first.role].stacked_outputs(params, obs)
-        return {i: (logits[j], values[j], aux[j] if aux is not None else None, None) for j, i in enumerate(indices)}
+    def all(self, role, obs):
+        return self.outputs(role, self.params(role), obs)
 
+    def one(self, seed, role, obs):
+        params = {k: v[seed:seed + 1] for k, v in self.params(role).items()}
+        logits, values = self.outputs(role, params, {k: v.unsqueeze(0) for k, v in obs.items()})
+        return logits[0], values[0]
 
-def rows_of(request) -> int:
-    return int(next(iter(request.obs.values())).shape[0])
+    def outputs(self, role: str, params: stacked.Params, obs: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        with stacked.precision_context(self.precision):
+            logits, values, _ = self.trainers[0].networks[role].stacked_outputs(params, obs)
+        return logits.float(), values.float()
 
 
 def learn(trainers: list[Trainer], column: list) -> list[dict[str, float]]:
