@@ -1,7 +1,7 @@
 """``python -m igx.bench.child TASK_JSON``: one measurement in a fresh process, as a worker runs.
 
 The process pins itself to the task's core and uses one torch thread (igx's measurements flush
-denormals, as igx's workers do) (the parent also sets
+denormals and keep freed memory, as igx's workers do) (the parent also sets
 OMP_NUM_THREADS=1 and MKL_NUM_THREADS=1 before it starts, which must happen before torch loads).
 It prints one JSON line on stdout: the measurement's result plus its process facts (peak RSS,
 core, threads, wall time). Anything libraries print goes to stderr, so that line stays clean.
@@ -29,10 +29,13 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(1)
     torch.set_num_interop_threads(1)
-    # igx's measurements run as its workers run, denormals flushed (igx/runs/worker.py); SB3's run
-    # as SB3 runs by default
+    # igx's measurements run as its workers run, denormals flushed and the allocator set
+    # (igx/runs/worker.py); SB3's run as SB3 runs by default
     flush = not task["kind"].startswith("sb3")
     torch.set_flush_denormal(flush)
+    from igx.allocator import keep_freed_memory
+
+    allocator_kept = keep_freed_memory() if flush else False
     from igx.bench.measure import MEASUREMENTS
     from igx.bench.timing import peak_rss_mb
 
@@ -44,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         "torch_threads": torch.get_num_threads(),
         "torch_interop_threads": torch.get_num_interop_threads(),
         "flush_denormal": flush,
+        "allocator_keeps_freed_memory": allocator_kept,
         "wall_s": time.perf_counter() - start,
     }
     result_stream.write(json.dumps(result) + "\n")

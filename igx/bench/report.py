@@ -133,7 +133,14 @@ def footer(summary: dict) -> list[str]:
         f"Threads: torch {threads['torch_threads_per_measurement']}, interop "
         f"{threads['torch_interop_threads_per_measurement']}, OMP_NUM_THREADS={threads['OMP_NUM_THREADS']}, "
         f"MKL_NUM_THREADS={threads['MKL_NUM_THREADS']}, pinned to core {threads['pinned_core']}",
+        "Process settings as igx's workers: denormals flushed in "
+        f"{listed(threads['flush_denormal'])}; glibc keeps freed memory in {listed(threads['allocator_keeps_freed_memory'])}",
     ]
+
+
+def listed(flags: dict[str, bool]) -> str:
+    on = [label for label, value in flags.items() if value]
+    return ", ".join(on) if on else "none"
 
 
 def render(summary: dict) -> str:

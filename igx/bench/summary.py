@@ -163,6 +163,8 @@ def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
         "usable_cores": len(usable_cores()), "machine_cores": os.cpu_count(),
         "one_measurement_at_a_time": True,
         "flush_denormal": {label: r["process"]["flush_denormal"] for label, r in results.items()},
+        "allocator_keeps_freed_memory": {label: r["process"].get("allocator_keeps_freed_memory", False)
+                                         for label, r in results.items()},
     }
 
 

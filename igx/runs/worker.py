@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import signal
 import sys
 import threading
@@ -124,6 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     # them (about 18% of an update); flushing them to zero left every parameter bit-identical in
     # igx bench's A/B runs. Tests run the same way (tests/conftest.py).
     torch.set_flush_denormal(True)
+    from igx.allocator import keep_freed_memory
+
+    keep_freed_memory()  # an update's few-MB tensors are reused, not page-faulted in each step
     from igx.runs.records import WorkerIdentity
     from igx.runs.registry import Registry
 
