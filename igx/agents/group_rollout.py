@@ -14,6 +14,8 @@ Recurrent networks collect through `Collector.collection` (their memory is per s
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 import torch
 
@@ -23,16 +25,14 @@ RECORDS = ("actions", "log_probs", "values", "next_values", "rewards", "terminat
            "expert_log_prob", "controlled", "starts")
 
 
-class SeedsForward:
+class SeedsForward(Protocol):
     """What the group collection asks of the networks (given by `together.GroupAnswer`)."""
 
     def all(self, role: str, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """(logits (S, N, A), values (S, N)) of every seed's network `role` on its rows of obs."""
-        raise NotImplementedError
 
     def one(self, seed: int, role: str, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """(logits, values) of seed `seed`'s network alone on (B, ...) rows."""
-        raise NotImplementedError
 
 
 @torch.no_grad()
@@ -89,7 +89,8 @@ def stack_rows(per_seed: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 
 def split_by_seed(records, observations, last_obs, truncations, finished) -> list[Rollout]:
-    """(T, S, N, ...) records -> one Rollout per seed, each with (T, N, ...) tensors of its own."""
+    """Per-step (S, N, ...) records -> one Rollout per seed, each with (T, N, ...) tensors of its
+    own (stacked seed-major, so every seed's slice is contiguous)."""
     stacked = {k: torch.stack(v, dim=1) for k, v in records.items()}  # (S, T, N, ...)
     stacked_obs = {k: torch.stack([o[k] for o in observations], dim=1) for k in last_obs}
     return [build_rollout({**{k: v[seed] for k, v in stacked.items()}, "obs": {k: v[seed] for k, v in stacked_obs.items()}},

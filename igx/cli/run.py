@@ -232,8 +232,8 @@ def run_command(
     sets: Optional[list[str]] = typer.Option(None, "--set", help="Override any configuration key: --set lr=5e-4 (repeatable)."),
     precision: Optional[Precision] = typer.Option(
         None, "--precision",
-        help="fp32 (default) or bf16: the updates' matrix products in bf16 (fast on CPUs with AMX or "
-             "AVX-512 BF16); a different configuration, so a group of its own."),
+        help="fp32 (default) or bf16: the matrix products of the updates and of acting in bf16 (fast on "
+             "CPUs with AMX or AVX-512 BF16; evaluation stays fp32); a different configuration, so a group of its own."),
     jobs: Optional[int] = JOBS_OPTION,
     batch_seeds: Optional[int] = BATCH_SEEDS_OPTION,
     threads_per_run: int = THREADS_OPTION,
