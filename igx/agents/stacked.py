@@ -53,17 +53,25 @@ def write_back(networks: list[nn.Module], params: Params) -> None:
             parameter.copy_(from_stacked(name, params[name], s, transposed))
 
 
-def seed_rows(params: Params) -> torch.Tensor:
-    """(S, 1) seed indices, for gathering per-seed rows out of (S, M, ...) tensors."""
-    count = next(iter(params.values())).shape[0]
-    return torch.arange(count).unsqueeze(1)
-
-
 def embed(params: Params, name: str, ids: torch.Tensor) -> torch.Tensor:
-    """Stacked nn.Embedding: ids (S, ...) -> (S, ..., dim), each seed reading its own table."""
+    """Stacked nn.Embedding: ids (S, ...) -> (S, ..., dim), each seed reading its own table.
+
+    The tables are read as one (S * rows, dim) table with each seed's ids offset to its own rows:
+    an index_select, whose backward (index_add) is twice as fast as advanced indexing's
+    accumulating index_put, with the same sums in the same order.
+    """
     weight = params[f"{name}.weight"]
-    seeds = torch.arange(weight.shape[0]).reshape(-1, *([1] * (ids.dim() - 1)))
-    return weight[seeds, ids]
+    seeds, rows, dim = weight.shape
+    offsets = (torch.arange(seeds) * rows).reshape(-1, *([1] * (ids.dim() - 1)))
+    return weight.reshape(seeds * rows, dim).index_select(0, (ids + offsets).reshape(-1)).reshape(*ids.shape, dim)
+
+
+def select_rows(tensor: torch.Tensor, flat_rows: torch.Tensor) -> torch.Tensor:
+    """(S, M, ...) -> (S, B, ...): each seed's rows, given as flat indices s * M + row (S * B,),
+    by one index_select (a few times faster than advanced indexing with a seed column)."""
+    seeds, count = tensor.shape[:2]
+    picked = tensor.reshape(seeds * count, *tensor.shape[2:]).index_select(0, flat_rows)
+    return picked.reshape(seeds, -1, *tensor.shape[2:])
 
 
 def apply(module: nn.Module, params: Params, prefix: str, x: torch.Tensor) -> torch.Tensor:

@@ -193,19 +193,21 @@ def optimise_stacked(trainers: list[Trainer], column: list) -> list[dict[str, fl
     records = {key: torch.stack([flat(seed[key]) for seed in per_seed]) for key in per_seed[0]}
     coefficients = {t.name: float(config[t.coef]) for t in stream.losses}
     sums = {t.name: torch.zeros(len(trainers)) for t in stream.losses}
-    seeds, steps = stacked.seed_rows(params), 0
+    steps = 0
     precision = str(config.get("precision", "fp32"))
     batches = FlatBatches(rollouts[0].num_samples, int(config["minibatch_size"]))
+    offsets = (torch.arange(len(trainers)) * rollouts[0].num_samples).unsqueeze(1)
     for _ in range(int(config["epochs"])):
         for row_sets in zip(*[batches.index_sets(trainer.generator) for trainer in trainers]):
-            rows = torch.stack(row_sets)  # (S, minibatch): each seed's own sample
-            picked = {key: value[seeds, rows] for key, value in obs.items()}
+            # each seed's own sample, as flat rows s * samples + row of the (S, samples, ...) tensors
+            rows = (torch.stack(row_sets) + offsets).reshape(-1)
+            picked = {key: stacked.select_rows(value, rows) for key, value in obs.items()}
             with stacked.precision_context(precision):
                 logits, values, aux_logits = networks[0].stacked_outputs(params, picked)
             mb = MinibatchView(logits=logits.float(), values=values.float(),
                                aux_logits=aux_logits.float() if aux_logits is not None else None,
                                clip_eps=float(config["clip_eps"]), peer=peer(picked, precision),
-                               **{key: value[seeds, rows] for key, value in records.items()})
+                               **{key: stacked.select_rows(value, rows) for key, value in records.items()})
             terms = {t.name: LOSS_TERMS[t.name](mb) for t in stream.losses}
             weights = {t.name: WEIGHTS[t.weight](mb, config) for t in stream.losses if t.weight}
             loss = weighted_loss(terms, coefficients, weights)  # (S,): one loss per seed
