@@ -1,12 +1,12 @@
 """Evaluation: fresh evaluation envs, a fixed number of whole episodes each, sampled actions.
 
-decisions.md: no bias toward short episodes and no discarded episodes. Each step computes the
-policy once per distinct observation (see `policy_logits`); the sampled actions are drawn per env. Minigrid and the graph
+decisions.md: no bias toward short episodes and no discarded episodes. Minigrid and the graph
 examples run one env per episode (512 envs, one episode each); ViZDoom runs a pool of 16 engines
 for 8 episodes each (128 engines in one process would not fit), which keeps both properties: every
 env contributes the same number of complete episodes. The evaluator has its own env pool (env j
 seeded from SeedSequence([seed, 1, j]); their generators continue across evaluations) and its own
-torch generator, so evaluating never perturbs training.
+torch generator, so evaluating never perturbs training. Each step computes the policy once per
+distinct observation (`policy_logits`); actions are still drawn per env.
 """
 
 from __future__ import annotations

@@ -19,10 +19,9 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from igx.agents.rollout import Collector, Rollout, build_rollout, pick, to_tensors
+from igx.agents.rollout import STEP_RECORDS, Collector, Rollout, build_rollout, pick, to_tensors
 
-RECORDS = ("actions", "log_probs", "values", "next_values", "rewards", "terminated", "truncated",
-           "expert_log_prob", "controlled", "starts")
+RECORDS = tuple(k for k in STEP_RECORDS if k not in ("obs", "memory"))  # obs kept as dicts; no memory
 
 
 class SeedsForward(Protocol):
@@ -85,6 +84,7 @@ def collect_seeds(collectors: list[Collector], role: str, generators: list[torch
 
 
 def stack_rows(per_seed: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Per-seed dicts of (N, ...) arrays -> one dict of (S, N, ...) arrays."""
     return {key: np.stack([obs[key] for obs in per_seed]) for key in per_seed[0]}
 
 

@@ -14,7 +14,7 @@ import torch
 
 from igx.agents import stacked
 from igx.agents.batching import FlatBatches
-from igx.agents.group_rollout import SeedsForward, collect_seeds
+from igx.agents.group_rollout import SeedsForward, collect_seeds, stack_rows
 from igx.agents.rollout import EnvStep
 from igx.agents.terms import LOSS_TERMS, MinibatchView
 from igx.agents.trainer import Trainer, episode_metrics, flat, minibatch_records
@@ -109,8 +109,8 @@ class GroupEnvs:
             return by_seed(self.joined.step(actions.reshape(-1)), len(self.envs))
         answers = [env.step(row) for env, row in zip(self.envs, actions)]
         obs, reward, terminated, truncated, info = zip(*answers)
-        return (stack_dicts(obs), np.stack(reward), np.stack(terminated), np.stack(truncated),
-                {"final_obs": stack_dicts([i["final_obs"] for i in info]), "success": np.stack([i["success"] for i in info])})
+        return (stack_rows(obs), np.stack(reward), np.stack(terminated), np.stack(truncated),
+                {"final_obs": stack_rows([i["final_obs"] for i in info]), "success": np.stack([i["success"] for i in info])})
 
     def release(self) -> None:
         if self.joined is not None:
@@ -128,10 +128,6 @@ def by_seed(answer: tuple, seeds: int) -> tuple:
 
     return ({k: split(v) for k, v in obs.items()}, split(reward), split(terminated), split(truncated),
             {"final_obs": {k: split(v) for k, v in info["final_obs"].items()}, "success": split(info["success"])})
-
-
-def stack_dicts(per_seed: list[dict]) -> dict:
-    return {key: np.stack([d[key] for d in per_seed]) for key in per_seed[0]}
 
 
 class GroupAnswer(SeedsForward):
