@@ -44,11 +44,6 @@ FAMILY_DEFAULTS: dict[str, dict[str, object]] = {
                 "eval_pool": 16},
 }
 CHOICES = {"precision": ("fp32", "bf16")}
-POSITIVE_KEYS = {
-    "frames", "num_envs", "steps_per_env", "epochs", "minibatch_size", "lr", "adam_eps",
-    "eval_every", "eval_episodes", "hidden_size", "recurrence",
-}
-UNIT_INTERVAL_KEYS = {"gamma", "gae_lambda"}
 # decisions.md "batching": seeds of one group a worker trains together by default. Feed-forward
 # families learn in one stacked pass (igx.agents.together); 10 seeds (the paper's count) was the
 # fastest in `igx bench`. ViZDoom's recurrent networks learn one seed after another, so grouping
@@ -56,6 +51,97 @@ UNIT_INTERVAL_KEYS = {"gamma", "gae_lambda"}
 DEFAULT_BATCH_SEEDS = 10
 STACKED_FAMILIES = ("minigrid", "graph")
 CHECKPOINT_EVERY_UPDATES = 10  # decisions.md: checkpoint every 10 updates, at stops and at the end
+
+
+@dataclass(frozen=True)
+class Range:
+    """The values one numeric key may take: each bound closed unless marked open, None for none."""
+
+    low: int | float | None
+    high: int | float | None
+    why: str  # what the key means, so the message says why the bound is there
+    low_open: bool = False
+    high_open: bool = False
+
+    def holds(self, value: int | float) -> bool:
+        above = self.low is None or value > self.low or (value == self.low and not self.low_open)
+        below = self.high is None or value < self.high or (value == self.high and not self.high_open)
+        return above and below
+
+    def describe(self) -> str:
+        """'be positive', 'be >= 0', 'lie in (0, 1]', 'be positive and at most 1024' (a count)."""
+        if self.low == 0 and self.low_open and self.high is None:
+            return "be positive"
+        if isinstance(self.low, int) and isinstance(self.high, int) and self.low == 1 and not self.low_open:
+            return f"be positive and at most {self.high}"
+        if self.high is None:
+            return f"be {'>' if self.low_open else '>='} {self.low}"
+        if self.low is None:
+            return f"be {'<' if self.high_open else '<='} {self.high}"
+        return f"lie in {'(' if self.low_open else '['}{self.low}, {self.high}{')' if self.high_open else ']'}"
+
+
+def count(high: int, why: str) -> Range:
+    return Range(1, high, why)
+
+
+def positive(why: str, high: float | None = None) -> Range:
+    return Range(0, high, why, low_open=True)
+
+
+def term_weight(why: str) -> Range:
+    """The coefficient of a loss term (minimised) or a reward term (maximised): a negative one turns it around."""
+    return Range(0, None, why)
+
+
+MAX_FRAMES = 2**40  # the registry stores frame counts as int64: room to spare, and a typo like 1e21 is refused
+MAX_EVAL_EPISODES = 2**20
+MAX_ENVS = 2**12  # environments of one stream in one process (ViZDoom: an engine each)
+MAX_STEPS_PER_ENV = 2**14  # with MAX_ENVS, a rollout of 2**26 samples held in memory: already tens of GB
+# Every numeric key of every algorithm's resolved configuration (training defaults, family defaults,
+# the coefficients of igx.agents.spec), checked after coercion and again after rounding. A numeric
+# key missing here is a bug: tests/agents/test_config_ranges.py fails for it.
+RANGES: dict[str, Range] = {
+    "frames": count(MAX_FRAMES, "training frames per run; 2**40 fits the registry's int64 with room"),
+    "eval_every": count(MAX_FRAMES, "frames between evaluations; 2**40 fits the registry's int64 with room"),
+    "eval_episodes": count(MAX_EVAL_EPISODES, "episodes per evaluation"),
+    "eval_pool": Range(0, MAX_EVAL_EPISODES, "evaluation envs; 0: one per episode, else it divides eval_episodes"),
+    "num_envs": count(MAX_ENVS, "environments per stream in one process"),
+    "steps_per_env": count(MAX_STEPS_PER_ENV, "rollout length per environment"),
+    "epochs": count(2**10, "passes over each rollout"),
+    "minibatch_size": count(MAX_ENVS * MAX_STEPS_PER_ENV, "samples per gradient step, at most one rollout"),
+    "recurrence": count(MAX_STEPS_PER_ENV, "steps per truncated-BPTT sequence; it divides steps_per_env"),
+    "hidden_size": count(2**14, "width of the feed-forward layers; 2**14 squared is already 2**28 weights"),
+    "lr": positive("Adam's step size; above 1 is a typo such as 1e3 for 1e-3", high=1),
+    "adam_eps": positive("Adam divides by sqrt(v) + eps: 0 can divide by zero, 1 already damps every step",
+                         high=1),
+    "gamma": Range(0, 1, "the discount factor"),
+    "gae_lambda": Range(0, 1, "GAE's mix of one-step and Monte-Carlo returns"),
+    "clip_eps": positive("PPO's clip range: 0 leaves no trust region, and past 1 the lower clip 1 - eps "
+                         "is below every ratio", high=1),
+    "max_grad_norm": positive("gradient-norm clipping bound: 0 zeroes every update, a negative one "
+                              "reverses it into gradient ascent"),
+    # Coefficients (igx.agents.spec). Loss terms are minimised and reward terms maximised, each
+    # written so that its weight is positive (terms.py: the entropy bonus is -H, the expert's
+    # log-probability a penalty on cross-entropy); a negative weight would learn the opposite.
+    "policy_coef": term_weight("weight of the PPO clipped objective"),
+    "value_coef": term_weight("weight of the clipped value loss"),
+    "entropy_coef": term_weight("weight of the entropy bonus, written -H"),
+    "expert_coef": term_weight("weight of the cross-entropy to the expert"),
+    "aux_coef": term_weight("weight of ADVISOR's auxiliary-head cross-entropy"),
+    "follower_ce_coef": term_weight("weight of ELF's gated soft cross-entropy to the follower"),
+    "true_reward_coef": term_weight("weight of the environment reward"),
+    "n_distill_reward_coef": term_weight("weight of log pi(a_E) in N-Distill's reward"),
+    "cosil_coef": term_weight("weight of log pi(a_E) in COSIL's reward"),
+    "matching_coef": term_weight("reward for matching the expert, its negative for not matching"),
+    "shaping_coef": term_weight("weight of ELF's follower-value shaping reward"),
+    "advisor_alpha": Range(0, None, "ADVISOR's w = pi_aux(a_E)^alpha: 0 is pure imitation, a negative one "
+                                    "makes w > 1 and PPO's weight 1 - w negative"),
+    # A follower value, in return units: igx's returns lie within a few units of 0 (ViZDoom death
+    # -2 and exit +2, Minigrid [0, 1], the graphs' step cost of 0.01), so beyond 10 it is a typo.
+    "winning_threshold": Range(-10, 10, "ELF's gate on the follower's value, in return units"),
+    "distill_fraction": Range(0, 1, "share of the frames spent distilling: 0 is PPO, 1 Teacher Distill"),
+}
 
 
 @dataclass(frozen=True)
@@ -113,13 +199,24 @@ def coerce(key: str, raw: object, default: object) -> object:
     return value
 
 
-def validate(config: dict) -> None:
-    for key in POSITIVE_KEYS & set(config):
-        if config[key] <= 0:
-            raise ConfigError(f"{key} must be positive, got {config[key]!r}")
-    for key in UNIT_INTERVAL_KEYS:
-        if not 0.0 <= config[key] <= 1.0:
-            raise ConfigError(f"{key} must lie in [0, 1], got {config[key]!r}")
+def is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_range(key: str, value: int | float, given: object) -> None:
+    """ConfigError naming the key, its range and the value given, unless `value` is in range."""
+    if key not in RANGES:  # a bug, not a user error: every numeric key declares its range
+        raise LookupError(f"configuration key {key!r} has no declared range in igx.agents.config.RANGES")
+    valid = RANGES[key]
+    if not valid.holds(value):
+        raise ConfigError(f"{key} must {valid.describe()} ({valid.why}), got {given}")
+
+
+def validate(config: dict, given: dict | None = None) -> None:
+    """Every numeric key within its range, then the checks that relate keys to one another."""
+    for key, value in config.items():
+        if is_number(value):
+            check_range(key, value, (given or {}).get(key, value))
     batch = config["num_envs"] * config["steps_per_env"]
     if config["minibatch_size"] > batch:
         raise ConfigError(
@@ -128,7 +225,7 @@ def validate(config: dict) -> None:
         )
     validate_recurrence(config)
     pool = config["eval_pool"]
-    if pool < 0 or (pool and config["eval_episodes"] % pool):
+    if pool and config["eval_episodes"] % pool:
         raise ConfigError(f"eval_episodes={config['eval_episodes']} must be a multiple of eval_pool={pool} "
                           "(0: one evaluation env per episode)")
 
@@ -161,6 +258,8 @@ def apply_rounding(algo: spec.Algorithm, config: dict) -> list[str]:
     for key in ("frames", "eval_every"):
         rounded = round_up(int(config[key]), unit)
         if rounded != config[key]:
+            # rounding up may cross the upper bound (2**40 is no multiple of 3 x 128 frames)
+            check_range(key, rounded, f"{config[key]}, which rounds up to {rounded} (whole updates of {unit} frames)")
             notices.append(f"{key} rounded up from {config[key]} to {rounded} (whole updates of {unit} frames)")
             config[key] = rounded
     return notices
@@ -177,7 +276,8 @@ def resolve(algo_id: str, env_id: str, family: str, overrides: dict[str, object]
     """The full configuration of a run (without its seed) and its group hash.
 
     `algo_id` and `env_id` must already be canonical; `overrides` maps config keys to raw values
-    (strings from the command line, or typed values).
+    (strings from the command line, or typed values). Every numeric key must lie in its RANGES
+    entry, before and after rounding; a ConfigError names the key, its range and the value given.
     """
     algo = spec.get_algorithm(algo_id)
     config: dict = {"algo": algo.id, "env": env_id, **defaults_for(algo, family)}
@@ -185,7 +285,7 @@ def resolve(algo_id: str, env_id: str, family: str, overrides: dict[str, object]
         if key not in config or key in ("algo", "env"):
             raise ConfigError(unknown_key_message(key, config))
         config[key] = coerce(key, raw, config[key])
-    validate(config)
+    validate(config, given=overrides)
     notices = apply_rounding(algo, config)
     return Resolved(config=config, group=group_hash(config), notices=tuple(notices))
 
