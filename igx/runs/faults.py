@@ -5,7 +5,9 @@ Points (each placed where a crash is hardest to survive):
 
 * `checkpoint_write`: half-way through writing a checkpoint's temp file, before fsync and replace;
 * `metric_transaction`: inside the transaction that upserts metric rows, before its commit;
-* `evaluation_transaction`: inside the transaction that upserts an evaluation row, before its commit.
+* `evaluation_transaction`: inside the transaction that upserts an evaluation row, before its commit;
+* `checkpoint_recorded`: just after the registry committed a new checkpoint's record (whatever the
+  sink still buffered then would be lost, were it not written first).
 
 Random-moment kills (mid-rollout, mid-update) need no hook: the tests send SIGKILL at random times.
 """
@@ -17,7 +19,7 @@ import signal
 from collections import Counter
 
 FAULT_ENV = "IGX_FAULT"
-POINTS = ("checkpoint_write", "metric_transaction", "evaluation_transaction")
+POINTS = ("checkpoint_write", "metric_transaction", "evaluation_transaction", "checkpoint_recorded")
 
 _reached: Counter[str] = Counter()  # per process: a resumed worker counts from zero again
 

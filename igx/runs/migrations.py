@@ -26,7 +26,20 @@ from igx.runs.db import Database, upsert
 
 MigrationStep = Callable[[Connection], None]
 
-MIGRATIONS: list[MigrationStep] = []  # version 1 is the first schema: nothing to upgrade yet
+
+
+def _v2_owner_machine_and_progress(conn: Connection) -> None:
+    """Version 2: a run's owner names its machine (boot id, pid namespace), and the heartbeat
+    records when progress last moved (`stalled`). Columns a file already has are kept."""
+    present = {column["name"] for column in sa.inspect(conn).get_columns(schema.runs.name)}
+    for name in ("boot_id", "pid_namespace", "progress_at", "stall_after"):
+        if name not in present:
+            column = schema.runs.c[name]
+            kind = column.type.compile(dialect=conn.dialect)
+            conn.execute(sa.text(f"ALTER TABLE {schema.runs.name} ADD COLUMN {name} {kind}"))
+
+
+MIGRATIONS: list[MigrationStep] = [_v2_owner_machine_and_progress]
 
 VERSION_KEY = "schema_version"
 _PG_SCHEMA_LOCK = 0x1C5_0001  # pg_advisory_xact_lock key: "igx schema"

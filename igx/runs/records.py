@@ -13,9 +13,21 @@ from datetime import datetime, timezone
 from igx.errors import IgxError
 from igx.runs import liveness
 
-STATUSES = ("queued", "running", "finished", "failed", "interrupted", "lost")
+# `lost` and `stalled` are effective statuses of a `running` row (see liveness.py): `lost`, its
+# owner is gone; `stalled`, its owner is alive but its training has not moved for a long time.
+STATUSES = ("queued", "running", "stalled", "finished", "failed", "interrupted", "lost")
 ENDED_STATUSES = ("finished", "failed", "interrupted")  # these set finished_at
-RESUMABLE_STATUSES = ("interrupted", "failed", "lost")
+RESUMABLE_STATUSES = ("interrupted", "failed", "lost")  # `igx resume --stalled` adds stalled
+
+
+class ClaimLost(Exception):
+    """A worker's claim on a run is gone (the run was requeued, taken over or deleted): every write
+    of a running run is fenced by its claim token, and a worker that gets this stops that run at
+    once without touching its files. Not an IgxError: no person typed anything wrong."""
+
+    def __init__(self, run_id: str, what: str):
+        super().__init__(f"run {run_id}: the claim on it is gone (taken over, requeued or deleted); cannot {what}")
+        self.run_id = run_id
 
 
 def parse_statuses(status: str | Iterable[str] | None) -> set[str] | None:
@@ -69,6 +81,11 @@ class Run:
     attempts: int
     stop_requested: bool
     checkpoint_frames: int | None = None  # frames the recorded checkpoint was taken at
+    claim_token: str | None = None  # set while claimed: the fence of every write for the run
+    boot_id: str | None = None
+    pid_namespace: str | None = None
+    progress_at: datetime | None = None  # when its frames last moved (the database's clock)
+    stall_after: float | None = None  # seconds its progress may stand still (liveness.py)
 
     def to_json(self) -> dict:
         """The `igx ls --json` object."""
@@ -142,6 +159,8 @@ class WorkerIdentity:
     host: str
     pid: int
     pid_start_time: float
+    boot_id: str | None = None  # with the pid namespace: is a reader on the same machine as us?
+    pid_namespace: str | None = None
 
     @classmethod
     def current(cls) -> "WorkerIdentity":
@@ -149,4 +168,11 @@ class WorkerIdentity:
         started = liveness.process_start_time(pid)
         if started is None:  # a platform without /proc or ps: the pid alone identifies us
             started = 0.0
-        return cls(host=liveness.current_host(), pid=pid, pid_start_time=started)
+        return cls(host=liveness.current_host(), pid=pid, pid_start_time=started,
+                   boot_id=liveness.current_boot_id(), pid_namespace=liveness.current_pid_namespace())
+
+    @property
+    def owner_columns(self) -> dict:
+        """The `runs` columns that name this worker as a run's owner."""
+        return dict(host=self.host, pid=self.pid, pid_start_time=self.pid_start_time,
+                    boot_id=self.boot_id, pid_namespace=self.pid_namespace)

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import os
 import secrets
-from datetime import datetime, timedelta, timezone
+from dataclasses import dataclass
+from datetime import datetime, timezone
 from typing import Callable
 
 import sqlalchemy as sa
@@ -21,10 +22,11 @@ from igx.runs import migrations, paths
 from igx.runs.db import RETRY_SECONDS, ReadOnlyRegistry, insert_ignoring_conflicts, open_database
 from igx.runs.db import upsert
 from igx.runs.faults import fault_point
-from igx.runs.liveness import HEARTBEAT_SECONDS, LOST_AFTER_SECONDS, heartbeat_is_lost
-from igx.runs.records import ENDED_STATUSES, RESUMABLE_STATUSES, Evaluation, NewRun, Run
+from igx.runs.liveness import HEARTBEAT_SECONDS, LOST_AFTER_SECONDS, STALL_FACTOR
+from igx.runs.records import ENDED_STATUSES, RESUMABLE_STATUSES, ClaimLost, Evaluation, NewRun, Run
 from igx.runs.records import StatusEvent, WorkerIdentity, parse_statuses
-from igx.runs.schema import add_events, effective_status, evaluation_from_row, evaluation_values
+from igx.runs.schema import LIVENESS_COLUMNS, add_events, effective_status, evaluation_from_row
+from igx.runs.schema import evaluation_values
 from igx.runs.schema import evaluations, event_from_row, event_row, run_row, fresh_run_ids
 from igx.runs.schema import metrics, new_run_row, resolve_run_id, run_from_row, run_record, runs
 from igx.runs.schema import runs_by_group_seed, select_runs, status_events
@@ -36,10 +38,36 @@ def _now() -> datetime:
     return datetime.now(timezone.utc)
 
 
+def database_now(conn: Connection) -> datetime:
+    """The registry's one clock (decisions.md): a database server's own time, so that a client
+    whose clock is off can neither make a live run look lost nor a dead one alive; SQLite has no
+    server, and every writer shares this machine's clock."""
+    if conn.dialect.name == "postgresql":
+        return conn.execute(sa.select(sa.func.now())).scalar_one().astimezone(timezone.utc)
+    return _now()
+
+
+def _fenced(run_id: str, claim: str | None) -> sa.ColumnElement:
+    """The row of `run_id`, and with a claim token only while that claim still holds it."""
+    where = runs.c.id == run_id
+    return where if claim is None else sa.and_(where, runs.c.claim_token == claim)
+
+
+def _check_claim(conn: Connection, run_id: str, claim: str | None, what: str) -> None:
+    """UnknownRun for a missing run; ClaimLost when `claim` no longer holds it (requeued, taken
+    over, deleted): the fence every write of a running run goes through."""
+    if claim is None:
+        run_row(conn, run_id)
+        return
+    held = conn.execute(sa.select(runs.c.id).where(_fenced(run_id, claim))).first()
+    if held is None:
+        raise ClaimLost(run_id, what)
+
+
 class Registry:
     def __init__(self, url: str | None = None, *, retry_seconds: float = RETRY_SECONDS) -> None:
         """Open (creating or migrating) the registry at `url`, default `paths.database_url()`."""
-        if url is None and not os.environ.get(paths.DATABASE_URL_ENV):
+        if url is None and not paths.url_is_explicit():
             if not (paths.igx_home() / paths.REGISTRY_FILE).exists():
                 paths.ensure_home()  # a new registry needs a writable IGX_HOME
         self._db = open_database(url or paths.database_url(), retry_seconds=retry_seconds)
@@ -78,7 +106,7 @@ class Registry:
         groups = {item.group for item in new}
 
         def add(conn: Connection) -> list[Run]:
-            now = _now()
+            now = database_now(conn)
             present = runs_by_group_seed(conn, groups)
             unique = {(item.group, item.seed): item for item in new}
             missing = [item for key, item in unique.items() if key not in present]
@@ -99,7 +127,7 @@ class Registry:
         """The run with id `run_id`, or with a unique id prefix of at least 4 characters."""
 
         def fetch(conn: Connection) -> Run:
-            return run_record(run_row(conn, resolve_run_id(conn, run_id)), _now())
+            return run_record(run_row(conn, resolve_run_id(conn, run_id)), database_now(conn))
 
         return self._db.read(fetch)
 
@@ -135,7 +163,7 @@ class Registry:
     ) -> list[str]:
         """The ids `list_runs` returns, in its order, without reading whole rows: decoding every
         run's configuration is most of the time `list_runs` takes on 100,000 runs (`igx ls -q`)."""
-        columns = [runs.c.id, runs.c.status, runs.c.heartbeat_at, runs.c.host, runs.c.pid, runs.c.pid_start_time]
+        columns = [runs.c.id, *(runs.c[name] for name in LIVENESS_COLUMNS)]
         return [row["id"] for row, _ in self._listed_rows(columns, status, algo, env, group, limit)]
 
     def _listed_rows(self, columns, status, algo, env, group, limit) -> list[tuple[RowMapping, str]]:
@@ -145,15 +173,15 @@ class Registry:
         for column, value in ((runs.c.algo, algo), (runs.c.env, env), (runs.c.group_hash, group)):
             if value is not None:
                 query = query.where(column == value)
-        # running and lost are told apart only after reading, so then the limit must wait
-        limit_after_reading = wanted is not None and bool(wanted & {"running", "lost"})
+        # running, stalled and lost are told apart only after reading, so then the limit must wait
+        derived = {"running", "stalled", "lost"}
+        limit_after_reading = wanted is not None and bool(wanted & derived)
         if wanted is not None:
-            stored = wanted | ({"running"} if "lost" in wanted else set())
+            stored = wanted - {"stalled"} | ({"running"} if wanted & derived else set())
             query = query.where(runs.c.status.in_(sorted(stored)))
         if limit is not None and not limit_after_reading:
             query = query.limit(limit)
-        rows = self._db.read(lambda conn: conn.execute(query).mappings().all())
-        now = _now()
+        rows, now = self._db.read(lambda conn: (conn.execute(query).mappings().all(), database_now(conn)))
         found = [(row, effective_status(row, now)) for row in rows]
         found = [(row, effective) for row, effective in found if wanted is None or effective in wanted]
         return found if limit is None else found[:limit]
@@ -203,54 +231,67 @@ class Registry:
 
         return self._db.write(take, what="claim runs")
 
-    def heartbeat(
-        self, run_ids: list[str], worker: WorkerIdentity, frames: dict[str, int] | None = None
-    ) -> set[str]:
-        """Refresh the heartbeat (and frames done) of the runs `worker` still owns; returns the ids
-        whose stop was requested. A run marked lost by mistake (a long pause, a partition) and not
-        requeued since comes back to running."""
+    def heartbeat(self, claims: dict[str, str], progress: dict[str, "Progress"] | None = None) -> "Beat":
+        """Refresh the heartbeat of the runs whose claims (run id -> claim token) still hold, with
+        their progress (frames, and the longest gap between progress steps seen, which sets the
+        stall limit). Returns the ids whose stop was requested and those whose claim is gone
+        (requeued, taken over, deleted). A run marked lost by mistake (a long pause, a partition)
+        and not requeued since comes back to running."""
 
-        def beat(conn: Connection) -> set[str]:
-            now = _now()
-            owned = sa.select(runs.c.id, runs.c.status, runs.c.stop_requested).where(
-                runs.c.id.in_(run_ids),
-                runs.c.status.in_(("running", "lost")),
-                runs.c.host == worker.host,
-                runs.c.pid == worker.pid,
-                runs.c.pid_start_time == worker.pid_start_time,
-            )
+        def beat(conn: Connection) -> Beat:
+            now = database_now(conn)
+            columns = (runs.c.id, runs.c.status, runs.c.stop_requested, runs.c.frames, runs.c.claim_token)
+            query = sa.select(*columns).where(runs.c.id.in_(list(claims)), runs.c.status.in_(("running", "lost")))
+            rows = [row for row in conn.execute(query).mappings().all() if row["claim_token"] == claims[row["id"]]]
             stop: set[str] = set()
-            for row in conn.execute(owned).mappings().all():
+            for row in rows:
                 values: dict = {"heartbeat_at": now, "updated_at": now, "status": "running"}
-                if frames and row["id"] in frames:
-                    values["frames"] = int(frames[row["id"]])
+                mine = (progress or {}).get(row["id"])
+                if mine is not None:
+                    values.update(stall_after=STALL_FACTOR * mine.longest_gap_seconds)
+                    if int(mine.frames) != row["frames"]:
+                        values.update(frames=int(mine.frames), progress_at=now)
                 conn.execute(sa.update(runs).where(runs.c.id == row["id"]).values(**values))
                 if row["status"] == "lost":
-                    back = event_row(row["id"], "running", now, "heartbeat resumed")
-                    add_events(conn, [back])
+                    add_events(conn, [event_row(row["id"], "running", now, "heartbeat resumed")])
                 if row["stop_requested"]:
                     stop.add(row["id"])
-            return stop
+            return Beat(stop=stop, gone=set(claims) - {row["id"] for row in rows})
 
         return self._db.write(beat, what="record a heartbeat")
 
+    def stop_requests(self, claims: dict[str, str]) -> "Beat":
+        """What a worker checks between updates (one short read): which of its runs were asked to
+        stop, and which it no longer holds."""
+
+        def look(conn: Connection) -> Beat:
+            query = sa.select(runs.c.id, runs.c.claim_token, runs.c.stop_requested)
+            rows = {row["id"]: row for row in conn.execute(query.where(runs.c.id.in_(list(claims)))).mappings()}
+            gone = {rid for rid, token in claims.items() if rid not in rows or rows[rid]["claim_token"] != token}
+            stop = {rid for rid, row in rows.items() if rid not in gone and row["stop_requested"]}
+            return Beat(stop=stop, gone=gone)
+
+        return self._db.read(look)
+
     def update_progress(
-        self, run_id: str, *, frames: int, last_eval_return: float | None = None
+        self, run_id: str, *, frames: int, last_eval_return: float | None = None, claim: str | None = None
     ) -> None:
         values: dict = {"frames": int(frames)}
         if last_eval_return is not None:
             values["last_eval_return"] = float(last_eval_return)
-        self._update(run_id, values, what="record progress")
+        self._update(run_id, values, what="record progress", claim=claim)
 
     def set_status(
-        self, run_id: str, status: str, *, error: str | None = None, message: str | None = None
+        self, run_id: str, status: str, *, error: str | None = None, message: str | None = None,
+        claim: str | None = None,
     ) -> Run:
-        """Move a run to `status`, recording an event (`message`, else `error`)."""
+        """Move a run to `status`, recording an event (`message`, else `error`); with `claim`,
+        only while that claim holds the run (ClaimLost otherwise)."""
         parse_statuses(status)
 
         def change(conn: Connection) -> Run:
-            now = _now()
-            run_row(conn, run_id)
+            now = database_now(conn)
+            _check_claim(conn, run_id, claim, f"set its status to {status}")
             values: dict = {"status": status, "updated_at": now}
             if status in ENDED_STATUSES:
                 values["finished_at"] = now
@@ -258,25 +299,31 @@ class Registry:
                 values["stop_requested"] = False  # a stop request concerns one attempt only
             if error is not None:
                 values["error"] = error
+            if status not in ("running", "lost"):
+                values["claim_token"] = None  # the attempt is over: nothing may write for it now
             conn.execute(sa.update(runs).where(runs.c.id == run_id).values(**values))
             add_events(conn, [event_row(run_id, status, now, message or error)])
             return run_record(run_row(conn, run_id), now)
 
         return self._db.write(change, what=f"set a run's status to {status}")
 
-    def requeue(self, run_ids: list[str]) -> list[Run]:
-        """Queue again the runs that are interrupted, failed or lost (effective status); others,
-        finished or still alive, are left alone and not returned."""
+    def requeue(self, run_ids: list[str], *, stalled: bool = False) -> list[Run]:
+        """Queue again the runs that are interrupted, failed or lost (effective status), and with
+        `stalled` those whose live worker stopped making progress: a new claim token fences the
+        old worker out, so it stops by itself if it ever wakes. Others, finished or alive and
+        moving, are left alone and not returned."""
+        wanted = (*RESUMABLE_STATUSES, "stalled") if stalled else RESUMABLE_STATUSES
 
         def requeue(conn: Connection) -> list[Run]:
-            now = _now()
+            now = database_now(conn)
             query = sa.select(runs).where(runs.c.id.in_(run_ids)).with_for_update()
             by_id = {row["id"]: row for row in conn.execute(query).mappings().all()}
             was = {i: effective_status(by_id[i], now) for i in dict.fromkeys(run_ids) if i in by_id}
-            ids = [i for i, status in was.items() if status in RESUMABLE_STATUSES]
+            ids = [i for i, status in was.items() if status in wanted]
             if not ids:
                 return []
-            unowned = dict(host=None, pid=None, pid_start_time=None, claim_token=None)
+            unowned = dict(host=None, pid=None, pid_start_time=None, boot_id=None, pid_namespace=None,
+                           claim_token=None, progress_at=None, stall_after=None)
             conn.execute(
                 sa.update(runs)
                 .where(runs.c.id.in_(ids))
@@ -294,7 +341,7 @@ class Registry:
         """Ask the workers of these running runs to checkpoint and stop; returns the ids asked."""
 
         def ask(conn: Connection) -> list[str]:
-            now = _now()
+            now = database_now(conn)
             running = sa.select(runs.c.id).where(runs.c.id.in_(run_ids), runs.c.status == "running")
             ids = list(conn.execute(running.with_for_update()).scalars())
             if ids:
@@ -305,17 +352,35 @@ class Registry:
 
         return self._db.write(ask, what="request a stop")
 
-    def record_checkpoint(self, run_id: str, *, path: str, sha256: str, frames: int) -> None:
+    def cancel_queued(self, run_ids: list[str]) -> list[str]:
+        """Queued runs among `run_ids` become interrupted before any worker takes them (`igx stop`
+        on a queued run; a command that ends with runs it never started); returns those ids."""
+
+        def cancel(conn: Connection) -> list[str]:
+            now = database_now(conn)
+            queued = sa.select(runs.c.id).where(runs.c.id.in_(list(run_ids)), runs.c.status == "queued")
+            ids = list(conn.execute(queued.with_for_update()).scalars())
+            if ids:
+                cancelled = sa.update(runs).where(runs.c.id.in_(ids), runs.c.status == "queued")
+                conn.execute(cancelled.values(status="interrupted", updated_at=now, finished_at=now))
+                add_events(conn, [event_row(i, "interrupted", now, "cancelled before it started") for i in ids])
+            return ids
+
+        return self._db.write(cancel, what="cancel queued runs")
+
+    def record_checkpoint(self, run_id: str, *, path: str, sha256: str, frames: int,
+                          claim: str | None = None) -> None:
         """Point the run at a checkpoint already written durably (conventions.md, point 6)."""
         values = dict(checkpoint_path=path, checkpoint_sha256=sha256, checkpoint_frames=int(frames))
-        self._update(run_id, values, what="record a checkpoint")
+        self._update(run_id, values, what="record a checkpoint", claim=claim)
+        fault_point("checkpoint_recorded")
 
-    def set_log_path(self, run_id: str, path: str) -> None:
-        self._update(run_id, {"log_path": path}, what="record a log path")
+    def set_log_path(self, run_id: str, path: str, claim: str | None = None) -> None:
+        self._update(run_id, {"log_path": path}, what="record a log path", claim=claim)
 
     # -- results ------------------------------------------------------------------------------
 
-    def add_evaluations(self, run_id: str, rows: list[Evaluation]) -> None:
+    def add_evaluations(self, run_id: str, rows: list[Evaluation], claim: str | None = None) -> None:
         """Upsert on (run, frames); the run's last_eval_return becomes the latest point's mean."""
         values = list({row.frames: evaluation_values(run_id, row) for row in rows}.values())
         latest = (
@@ -327,10 +392,10 @@ class Registry:
         )
 
         def add(conn: Connection) -> None:
-            run_row(conn, run_id)
+            _check_claim(conn, run_id, claim, "add evaluations")
             upsert(conn, evaluations, values, keys=["run_id", "frames"])
             update = sa.update(runs).where(runs.c.id == run_id)
-            conn.execute(update.values(last_eval_return=latest, updated_at=_now()))
+            conn.execute(update.values(last_eval_return=latest, updated_at=database_now(conn)))
             fault_point("evaluation_transaction")
 
         self._db.write(add, what="add evaluations")
@@ -351,7 +416,7 @@ class Registry:
             found[row["run_id"]].append(evaluation_from_row(row))
         return found
 
-    def add_metrics(self, run_id: str, rows: list[tuple[str, int, float]]) -> None:
+    def add_metrics(self, run_id: str, rows: list[tuple[str, int, float]], claim: str | None = None) -> None:
         """Upsert (key, frames, value) rows in one transaction: a replay after resume is a no-op."""
         # last one wins within a batch; PostgreSQL refuses one statement updating a row twice
         latest = {(key, int(frames)): float(value) for key, frames, value in rows}
@@ -361,7 +426,7 @@ class Registry:
         ]
 
         def add(conn: Connection) -> None:
-            run_row(conn, run_id)
+            _check_claim(conn, run_id, claim, "add metrics")
             upsert(conn, metrics, values, keys=["run_id", "key", "frames"])
             fault_point("metric_transaction")
 
@@ -391,25 +456,21 @@ class Registry:
     # -- liveness -----------------------------------------------------------------------------
 
     def effective_status(self, run: Run, now: datetime | None = None) -> str:
-        """`lost` for a running run whose owner is gone (see liveness.py), else its status."""
-        if run.status != "running":
-            return run.status
-        now = now or _now()
-        lost = heartbeat_is_lost(run.heartbeat_at, run.host, run.pid, run.pid_start_time, now)
-        return "lost" if lost else "running"
+        """A run record's effective status as of `now` (default: this machine's clock)."""
+        fields = {name: getattr(run, name) for name in LIVENESS_COLUMNS}
+        return effective_status(fields, now or _now())
 
     def mark_lost(self, now: datetime | None = None) -> list[str]:
-        """Write `lost` on running runs that are lost; their ids ([] on a read-only registry)."""
+        """Write `lost` on running runs that are lost; their ids ([] on a read-only registry).
+        Every running row is a candidate: on the owner's host a dead owner is lost at once."""
         if self._db.read_only:
             return []
-        now = now or _now()
-        stale_before = now - timedelta(seconds=LOST_AFTER_SECONDS)
-        stale = sa.and_(
-            runs.c.status == "running",
-            sa.or_(runs.c.heartbeat_at.is_(None), runs.c.heartbeat_at < stale_before),
-        )
-        candidates = self._db.read(lambda conn: select_runs(conn, stale))
-        lost = [row for row in candidates if effective_status(row, now) == "lost"]
+
+        def candidates(conn: Connection) -> tuple[list[RowMapping], datetime]:
+            return select_runs(conn, runs.c.status == "running"), now or database_now(conn)
+
+        rows, now = self._db.read(candidates)
+        lost = [row for row in rows if effective_status(row, now) == "lost"]
         if not lost:
             return []
         try:
@@ -418,29 +479,45 @@ class Registry:
             return []  # `ls` on a read-only registry still shows them lost (effective status)
 
     def _read_runs(self, query: sa.Select) -> list[Run]:
-        rows = self._db.read(lambda conn: conn.execute(query).mappings().all())
-        now = _now()
+        rows, now = self._db.read(lambda conn: (conn.execute(query).mappings().all(), database_now(conn)))
         return [run_record(row, now) for row in rows]
 
-    def _update(self, run_id: str, values: dict, *, what: str) -> None:
-        statement = sa.update(runs).where(runs.c.id == run_id)
+    def _update(self, run_id: str, values: dict, *, what: str, claim: str | None = None) -> None:
+        statement = sa.update(runs).where(_fenced(run_id, claim))
 
         def apply(conn: Connection) -> None:
-            if conn.execute(statement.values(**values, updated_at=_now())).rowcount == 0:
+            if conn.execute(statement.values(**values, updated_at=database_now(conn))).rowcount == 0:
+                _check_claim(conn, run_id, claim, what)  # says which: no such run, or the claim is gone
                 raise UnknownRun(f"no run with id '{run_id}'")
 
         self._db.write(apply, what=what)
 
 
+@dataclass(frozen=True)
+class Progress:
+    """What a heartbeat reports of one run: frames done, and the longest time between two
+    progress steps its worker has seen (a multiple of it is the run's stall limit)."""
+
+    frames: int
+    longest_gap_seconds: float
+
+
+@dataclass(frozen=True)
+class Beat:
+    """A heartbeat's (or a between-updates look's) answer: runs asked to stop, runs no longer held."""
+
+    stop: set[str]
+    gone: set[str]
+
+
 def _mark_claimed(conn: Connection, ids: list[str], worker: WorkerIdentity) -> list[Run]:
-    now = _now()
-    owner = dict(host=worker.host, pid=worker.pid, pid_start_time=worker.pid_start_time)
+    now = database_now(conn)
     conn.execute(
         sa.update(runs)
         .where(runs.c.id.in_(ids), runs.c.status == "queued")
-        .values(status="running", heartbeat_at=now, started_at=now, updated_at=now,
-                finished_at=None, error=None, stop_requested=False,
-                attempts=runs.c.attempts + 1, claim_token=secrets.token_hex(16), **owner)
+        .values(status="running", heartbeat_at=now, started_at=now, updated_at=now, progress_at=now,
+                stall_after=None, finished_at=None, error=None, stop_requested=False,
+                attempts=runs.c.attempts + 1, claim_token=secrets.token_hex(16), **worker.owner_columns)
     )
     message = f"claimed by {worker.host} pid {worker.pid}"
     add_events(conn, [event_row(run_id, "running", now, message) for run_id in ids])

@@ -17,7 +17,7 @@ from sqlalchemy.engine import Connection, RowMapping
 
 from igx.errors import UnknownRun
 
-from igx.runs.liveness import heartbeat_is_lost
+from igx.runs.liveness import heartbeat_is_lost, progress_is_stalled
 from igx.runs.records import Evaluation, NewRun, Run, StatusEvent, run_name
 
 
@@ -84,6 +84,11 @@ runs = sa.Table(
     sa.Column("attempts", sa.Integer, nullable=False, default=0),
     sa.Column("stop_requested", sa.Boolean, nullable=False, default=False),
     sa.Column("claim_token", sa.String(64)),
+    # schema version 2: the owner's machine identity, and when its progress last moved
+    sa.Column("boot_id", sa.String(64)),
+    sa.Column("pid_namespace", sa.String(64)),
+    sa.Column("progress_at", UTCDateTime),
+    sa.Column("stall_after", sa.Float),
     sa.UniqueConstraint("group_hash", "seed", name="uq_runs_group_seed"),
     # What `igx ls` filters and sorts on, and what `claim` and `mark_lost` scan.
     sa.Index("ix_runs_status_created", "status", "created_at"),
@@ -129,14 +134,21 @@ MIN_PREFIX = 4  # shortest id prefix `get` accepts
 _HEX_DIGITS = frozenset("0123456789abcdef")
 
 
+# What `effective_status` reads: `igx ls -q` selects only these columns.
+LIVENESS_COLUMNS = ("status", "heartbeat_at", "host", "pid", "pid_start_time", "boot_id",
+                    "pid_namespace", "progress_at", "stall_after")
+
+
 def effective_status(row: RowMapping, now: datetime) -> str:
-    """The stored status, except that a running row whose owner is gone reads `lost`."""
+    """The stored status, except that a running row whose owner is gone reads `lost`, and one
+    whose owner is alive but whose progress has stood still too long reads `stalled`."""
     if row["status"] != "running":
         return row["status"]
-    lost = heartbeat_is_lost(
-        row["heartbeat_at"], row["host"], row["pid"], row["pid_start_time"], now
-    )
-    return "lost" if lost else "running"
+    lost = heartbeat_is_lost(row["heartbeat_at"], row["host"], row["pid"], row["pid_start_time"], now,
+                             row["boot_id"], row["pid_namespace"])
+    if lost:
+        return "lost"
+    return "stalled" if progress_is_stalled(row["progress_at"], row["stall_after"], now) else "running"
 
 
 def run_record(row: RowMapping, now: datetime) -> Run:
@@ -173,6 +185,11 @@ def run_from_row(row: RowMapping, status: str | None = None) -> Run:
         attempts=row["attempts"],
         stop_requested=bool(row["stop_requested"]),
         checkpoint_frames=row["checkpoint_frames"],
+        claim_token=row["claim_token"],
+        boot_id=row["boot_id"],
+        pid_namespace=row["pid_namespace"],
+        progress_at=row["progress_at"],
+        stall_after=row["stall_after"],
     )
 
 

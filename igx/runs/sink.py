@@ -3,16 +3,27 @@
 from __future__ import annotations
 
 import logging
+import os
 import time
 
 from igx.runs.records import Evaluation
 
 FLUSH_SECONDS = 2.0
+# How often a worker writes the metric rows it buffers (seconds): longer means fewer transactions
+# on a crowded registry. A checkpoint and an evaluation always write them first, whatever this is.
+FLUSH_SECONDS_ENV = "IGX_METRIC_FLUSH_SECONDS"
+
+
+def flush_seconds() -> float:
+    try:
+        return max(0.0, float(os.environ.get(FLUSH_SECONDS_ENV, FLUSH_SECONDS)))
+    except ValueError:
+        return FLUSH_SECONDS
 
 
 class RegistrySink:
     """Buffers metric rows and writes them in short transactions (at most every FLUSH_SECONDS,
-    and at every evaluation), so many workers can share one SQLite file."""
+    and at every evaluation and checkpoint), so many workers can share one SQLite file."""
 
     def __init__(self, registry, run_id: str, log: logging.Logger):
         self.registry = registry
@@ -21,11 +32,12 @@ class RegistrySink:
         self.pending: list[tuple[str, int, float]] = []
         self.frames = 0
         self.last_flush = time.monotonic()
+        self.period = flush_seconds()
 
     def metrics(self, frames: int, values: dict[str, float]) -> None:
         self.frames = frames
         self.pending.extend((key, frames, float(value)) for key, value in values.items())
-        if time.monotonic() - self.last_flush >= FLUSH_SECONDS:
+        if time.monotonic() - self.last_flush >= self.period:
             self.flush()
 
     def evaluation(self, result) -> None:

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
+import time
 import traceback
 
 EXIT_OK, EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 130, 143
@@ -40,22 +42,52 @@ def install_signal_handlers(flag: StopFlag) -> None:
 
 
 class Heartbeat(threading.Thread):
-    """Every HEARTBEAT_SECONDS: tell the registry these runs are alive; watch for stop requests."""
+    """Every HEARTBEAT_SECONDS: tell the registry the runs still held are alive and how far they
+    are; watch for runs whose claim is gone. Not a daemon: the worker stops and joins it before it
+    exits, so no thread is inside the database driver while the interpreter shuts down (CPython
+    can abort then)."""
 
-    def __init__(self, registry, run_ids, worker, members, flag: StopFlag, period: float):
-        super().__init__(daemon=True)
-        self.registry, self.run_ids, self.worker = registry, run_ids, worker
-        self.members, self.flag, self.period = members, flag, period
+    def __init__(self, claims: "ClaimedRegistry", members, period: float):
+        super().__init__(name="igx-heartbeat")
+        self.claims, self.members, self.period = claims, members, period
         self.done = threading.Event()
+        self.gone: set[str] = set()  # claims lost, seen by a beat: the loop drops them next
+        self.progress = {member.key: ProgressClock(member.trainer.frames) for member in members}
 
     def run(self) -> None:
         while not self.done.wait(self.period):
-            frames = {rid: m.trainer.frames for rid, m in zip(self.run_ids, self.members)}
-            try:
-                if self.registry.heartbeat(self.run_ids, self.worker, frames):
-                    self.flag.set(EXIT_OK)  # a requested stop is a clean interruption
-            except Exception:  # a missed beat is retried next period; staleness is judged at 60 s
-                logging.getLogger("igx.worker").exception("heartbeat failed")
+            self.beat()
+
+    def beat(self) -> None:
+        from igx.runs.registry import Progress
+
+        report = {}
+        for member in self.members:
+            clock = self.progress[member.key]
+            clock.observe(member.trainer.frames)
+            report[member.key] = Progress(member.trainer.frames, clock.longest_gap)
+        try:
+            self.gone |= self.claims.heartbeat(report).gone
+        except Exception:  # a missed beat is retried next period; staleness is judged at 60 s
+            logging.getLogger("igx.worker").exception("heartbeat failed")
+
+    def stop(self) -> None:
+        self.done.set()
+        self.join()
+
+
+class ProgressClock:
+    """When a run's frames last moved, and the longest wait between two moves so far: the stall
+    limit of the run is a generous multiple of it (liveness.py)."""
+
+    def __init__(self, frames: int):
+        self.frames, self.moved_at, self.longest_gap = frames, time.monotonic(), 0.0
+
+    def observe(self, frames: int) -> None:
+        now = time.monotonic()
+        if frames != self.frames:
+            self.longest_gap = max(self.longest_gap, now - self.moved_at)
+            self.frames, self.moved_at = frames, now
 
 
 def run_logger(run_id: str, path) -> logging.Logger:
@@ -69,42 +101,78 @@ def run_logger(run_id: str, path) -> logging.Logger:
     return log
 
 
-def train_batch(registry, runs, worker, flag: StopFlag) -> str:
-    """Train one claimed batch (runs of one group) in lockstep; returns its final status."""
-    from igx.agents.loop import Member, train_cohort
+def train_batch(registry, runs, worker, flag: StopFlag) -> int:
+    """Train one claimed batch (runs of one group) in lockstep; returns the batch's exit code.
+
+    Every write goes through the batch's claims (`ClaimedRegistry`): a run whose claim is gone
+    (requeued, taken over, deleted) leaves the batch at the next update boundary, and nothing more
+    is written or saved for it, while its batch-mates train on."""
+    from igx.agents.loop import GONE, Member, Requests, train_cohort
     from igx.agents.trainer import Trainer
     from igx.runs.checkpoints import RegistryCheckpointer
+    from igx.runs.claims import ClaimedRegistry
     from igx.runs.paths import run_dir
     from igx.runs.registry import HEARTBEAT_SECONDS
     from igx.runs.sink import RegistrySink
 
-    members, logs = [], []
+    claims = ClaimedRegistry(registry, runs)
+    members, logs = [], {}
     for run in runs:
         directory = run_dir(run.id)
-        log = run_logger(run.id, directory / "log.txt")
-        registry.set_log_path(run.id, str(directory / "log.txt"))
+        log = logs[run.id] = run_logger(run.id, directory / "log.txt")
+        claims.set_log_path(run.id, str(directory / "log.txt"))
         log.info("claimed by %s pid %d (attempt %d)", worker.host, worker.pid, run.attempts)
-        members.append(Member(Trainer(run.config, run.seed), RegistrySink(registry, run.id, log),
-                              RegistryCheckpointer(registry, run.id, directory, log)))
-        logs.append(log)
-    beat = Heartbeat(registry, [r.id for r in runs], worker, members, flag, HEARTBEAT_SECONDS)
+        checkpointer = RegistryCheckpointer(claims, run.id, directory, log, attempt=run.attempts)
+        members.append(Member(Trainer(run.config, run.seed), RegistrySink(claims, run.id, log), checkpointer, run.id))
+    beat = Heartbeat(claims, members, HEARTBEAT_SECONDS)
+
+    def look() -> Requests:
+        asked = claims.stop_requests()
+        return Requests(stop=frozenset(asked.stop), gone=frozenset(asked.gone | beat.gone))
+
     beat.start()
     try:
-        outcome = train_cohort(members, flag)
+        outcomes = train_cohort(members, flag, look)
     finally:
-        beat.done.set()
+        beat.stop()
         for member in members:
             member.trainer.close()  # ViZDoom engines are child processes
-    for run, member, log in zip(runs, members, logs):
-        member.sink.flush()
-        registry.set_status(run.id, outcome, message=f"{outcome} at {member.trainer.frames} frames")
-        log.info("%s at %d frames", outcome, member.trainer.frames)
-    return outcome
+    return end_runs(claims, members, outcomes, logs)
+
+
+def end_runs(claims, members, outcomes: dict[str, str], logs) -> int:
+    """Record each run's outcome, through its claim; a run whose claim is gone is left untouched."""
+    from igx.agents.loop import GONE
+    from igx.runs.records import ClaimLost
+
+    for member in members:
+        outcome, log = outcomes[member.key], logs[member.key]
+        if outcome != GONE:
+            try:
+                member.sink.flush()
+                claims.set_status(member.key, outcome, message=f"{outcome} at {member.trainer.frames} frames")
+                log.info("%s at %d frames", outcome, member.trainer.frames)
+                continue
+            except ClaimLost:
+                pass
+        log.warning("the claim on this run is gone (requeued, taken over or deleted): stopped at %d frames"
+                    " without touching its files", member.trainer.frames)
+    return EXIT_OK
 
 
 def fail_batch(registry, runs, error: str) -> None:
+    """Record the batch's failure where the registry still takes writes (a full disk may not)."""
+    from igx.runs.claims import ClaimedRegistry
+    from igx.runs.records import ClaimLost
+
+    claims = ClaimedRegistry(registry, runs)
     for run in runs:
-        registry.set_status(run.id, "failed", error=error)
+        try:
+            claims.set_status(run.id, "failed", error=error)
+        except ClaimLost:
+            pass
+        except Exception:  # the registry itself is failing: the run reads lost once we are gone
+            logging.getLogger("igx.worker").exception("cannot record the failure of run %s", run.id)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -153,8 +221,15 @@ def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: in
             train_batch(registry, runs, worker, flag)
         except Exception as exc:
             fail_batch(registry, runs, failure_text(exc))
+            logging.getLogger("igx.worker").error("batch %s failed: %s", ",".join(r.id for r in runs),
+                                                  last_line(failure_text(exc)))
             exit_code = EXIT_FAILED
     return exit_code
+
+
+def last_line(text: str) -> str:
+    lines = [line for line in text.strip().splitlines() if line.strip()]
+    return lines[-1] if lines else text
 
 
 def failure_text(exc: Exception) -> str:
@@ -165,5 +240,15 @@ def failure_text(exc: Exception) -> str:
     return str(exc) if isinstance(exc, IgxError) else traceback.format_exc(limit=20)
 
 
+def exit_now(code: int) -> None:
+    """End the process once everything is written and every thread of ours is joined, without
+    the interpreter's shutdown: native threads (torch's pools, a ViZDoom engine's pipes) that are
+    still around then can make CPython abort (SIGABRT) after the runs were recorded."""
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_now(main())

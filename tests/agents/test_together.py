@@ -15,7 +15,7 @@ import torch
 
 from igx.agents import stacked
 from igx.agents.config import resolve
-from igx.agents.loop import Member, in_step, train_cohort
+from igx.agents.loop import Member, Requests, in_step, train_cohort
 from igx.agents.nets import MinigridActorCritic
 from igx.agents.together import update_together
 from igx.agents.trainer import Trainer
@@ -131,8 +131,10 @@ class MemoryCheckpointer:
     def __init__(self, state: bytes | None = None):
         self.saved = state
 
-    def load(self):
-        return torch.load(io.BytesIO(self.saved), weights_only=True) if self.saved else None
+    def load(self, apply):
+        if self.saved:
+            apply(torch.load(io.BytesIO(self.saved), weights_only=True))
+        return bool(self.saved)
 
     def save(self, state: dict, frames: int) -> None:
         buffer = io.BytesIO()
@@ -150,10 +152,17 @@ class ListSink:
     def evaluation(self, result):
         self.rows.append(result)
 
+    def flush(self):
+        pass
+
 
 def members_of(config: dict, seeds: list[int], saved: dict[int, bytes] | None = None) -> list[Member]:
-    return [Member(Trainer({**config, "seed": s}, s), ListSink(), MemoryCheckpointer((saved or {}).get(s)))
+    return [Member(Trainer({**config, "seed": s}, s), ListSink(), MemoryCheckpointer((saved or {}).get(s)), f"s{s}")
             for s in seeds]
+
+
+def outcomes(members: list[Member], outcome: str) -> dict[str, str]:
+    return {member.key: outcome for member in members}
 
 
 def stop_after(calls: int):
@@ -165,19 +174,44 @@ def test_a_group_resumes_exactly_even_from_checkpoints_of_different_ages():
     config = config_of("ppo", "late_explore", "minigrid")
     seeds = [0, 1, 2]
     straight = members_of(config, seeds)
-    assert train_cohort(straight, lambda: False) == "finished"
+    assert train_cohort(straight, lambda: False) == outcomes(straight, "finished")
     early = members_of(config, seeds)
-    assert train_cohort(early, stop_after(2)) == "interrupted"  # all three at 512 frames
+    assert train_cohort(early, stop_after(2)) == outcomes(early, "interrupted")  # all three at 512 frames
     late = members_of(config, [1])
     train_cohort(late, stop_after(5))  # seed 1 further on, at 1280 frames
     saved = {m.trainer.seed: m.checkpointer.saved for m in early}
     saved[1] = late[0].checkpointer.saved
     resumed = members_of(config, seeds, saved)
-    assert train_cohort(resumed, lambda: False) == "finished"
+    assert train_cohort(resumed, lambda: False) == outcomes(resumed, "finished")
     for before, again, member in zip(early, resumed, straight):
         before_rows = before.sink.rows if before.trainer.seed != 1 else late[0].sink.rows
         assert before_rows + again.sink.rows == member.sink.rows
         assert_same_state(again.trainer, member.trainer)
+
+
+def requests_after(looks: int, **keys):
+    """`look` for train_cohort: nothing for the first `looks` calls, then Requests(**keys)."""
+    count = iter(range(looks + 1))
+    return lambda: Requests(**{k: frozenset(v) for k, v in keys.items()}) if next(count, looks) >= looks else Requests()
+
+
+def test_one_member_leaves_the_batch_and_the_others_train_on_unchanged():
+    """`igx stop` of one seed (or `igx rm --force`, or a takeover) takes it out at an update
+    boundary: its batch-mates end bit-identical to an undisturbed batch, and the stopped seed,
+    resumed alone from its checkpoint, ends as if it had never stopped."""
+    config = config_of("ppo", "late_explore", "minigrid")
+    straight = members_of(config, [0, 1, 2])
+    train_cohort(straight, lambda: False)
+    disturbed = members_of(config, [0, 1, 2])
+    result = train_cohort(disturbed, lambda: False, requests_after(2, stop={"s1"}, gone={"s2"}))
+    assert result == {"s0": "finished", "s1": "interrupted", "s2": "gone"}
+    assert disturbed[1].trainer.frames < straight[1].trainer.frames  # it really left early
+    assert disturbed[0].sink.rows == straight[0].sink.rows
+    assert_same_state(disturbed[0].trainer, straight[0].trainer)
+    resumed = members_of(config, [1], {1: disturbed[1].checkpointer.saved})
+    assert train_cohort(resumed, lambda: False) == {"s1": "finished"}
+    assert disturbed[1].sink.rows + resumed[0].sink.rows == straight[1].sink.rows
+    assert_same_state(resumed[0].trainer, straight[1].trainer)
 
 
 def test_members_update_together_only_at_the_same_point_of_the_same_configuration():

@@ -63,14 +63,14 @@ def test_older_schema_is_migrated_once(pg_url, monkeypatch):
         applied.append(True)
         conn.execute(sa.text("create table run_notes (run_id text, note text)"))
 
-    monkeypatch.setattr(migrations, "MIGRATIONS", [add_notes_table])
+    monkeypatch.setattr(migrations, "MIGRATIONS", [*migrations.MIGRATIONS, add_notes_table])
     with Registry(pg_url) as registry:
         assert registry.get(run_id).config == {"lr": 0.1}
         assert registry.evaluations(run_id)[0].return_mean == 0.5
     with Registry(pg_url):
         pass
     assert applied == [True]
-    assert stored_version(pg_url) == [("2",)]
+    assert stored_version(pg_url) == [(str(migrations.schema_version()),)]
     assert sql(pg_url, "select count(*) from run_notes") == [(0,)]
 
 

@@ -35,13 +35,13 @@ def write_like_a_worker(results, claimed, go, url: str, run_id: str, batches: in
     from types import SimpleNamespace
 
     from igx.runs.records import WorkerIdentity
-    from igx.runs.registry import Registry
+    from igx.runs.registry import Progress, Registry
     from igx.runs.sink import RegistrySink
 
     try:
         with Registry(url) as registry:
             worker = WorkerIdentity.current()
-            assert [run.id for run in registry.claim(worker, run_ids=[run_id])] == [run_id]
+            (run,) = registry.claim(worker, run_ids=[run_id])
             claimed.wait(120)  # every writer has claimed: the test may lock the registry now
             go.wait(120)
             sink, started, slowest = RegistrySink(registry, run_id, logging.getLogger("igx.test")), time.monotonic(), 0.0
@@ -49,7 +49,7 @@ def write_like_a_worker(results, claimed, go, url: str, run_id: str, batches: in
                 before = time.monotonic()
                 sink.metrics(update * 128, {key: update + index / 10 for index, key in enumerate(METRIC_KEYS)})
                 sink.flush()  # a transaction per update: far more than a real worker's one per 2 s
-                registry.heartbeat([run_id], worker, {run_id: update * 128})
+                registry.heartbeat({run_id: run.claim_token}, {run_id: Progress(update * 128, 1.0)})
                 if update % 5 == 0:
                     sink.evaluation(SimpleNamespace(frames=update * 128, return_mean=update / batches, return_std=0.0,
                                                     episode_length_mean=9.0, success_rate=0.5, episodes=8))

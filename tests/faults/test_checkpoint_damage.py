@@ -16,7 +16,7 @@ from faults.children import save_under_file_size_limit
 from faults.harness import CreatesMarker, flip, plant_pickle
 from igx.runs import checkpoints
 from igx.runs.checkpoints import (CheckpointError, RegistryCheckpointer, checkpoint_path, checkpoints_in,
-                                  digest_path, read_checkpoint)
+                                  digest_path, read_checkpoint, recorded_digest)
 from igx.runs.records import NewRun
 from igx.runs.registry import Registry
 
@@ -92,6 +92,9 @@ def test_every_checkpoint_damaged_restarts_the_run_and_says_so(checkpointer, loa
 def test_a_pickled_object_is_refused_and_never_executed(checkpointer, tmp_path, caplog, fault_table):
     marker = tmp_path / "the-pickle-ran"
     plant_pickle(checkpointer.run_dir, 6144, marker)
+    planted = checkpoint_path(checkpointer.run_dir, 6144)  # recorded, as a worker would: only those load
+    checkpointer.registry.record_checkpoint(checkpointer.run_id, path=str(planted),
+                                            sha256=recorded_digest(planted), frames=6144)
     state = checkpointer.load()
     fault_table.record("checkpoint holding a pickled object (fast)", 1,
                        int(state["frames"] == 4096 and not marker.exists()), "refused, never executed")
@@ -124,7 +127,7 @@ def test_checkpoints_rejected_on_load_do_not_crowd_out_new_ones(checkpointer):
         path.write_bytes(b"rot")
     assert checkpointer.load() is None
     checkpointer.save(state_at(1024), 1024)
-    assert [p.name for p in checkpoints_in(checkpointer.run_dir)] == ["checkpoint-000000001024.pt"]
+    assert [p.name for p in checkpoints_in(checkpointer.run_dir)] == ["checkpoint-000000001024-a000000.pt"]
     assert checkpointer.load()["frames"] == 1024
 
 
@@ -150,9 +153,9 @@ def test_a_failed_write_keeps_the_previous_checkpoint(checkpointer, fault_table)
                        int(kept["frames"] == 4096 and "File too large" in message), "previous kept")
     assert message.startswith(f"cannot write checkpoint {checkpoint_path(checkpointer.run_dir, 6144)}: File too large")
     assert "the run can resume from its checkpoint at 4096 frames" in message
-    assert files == ["checkpoint-000000002048.pt", "checkpoint-000000002048.pt.sha256",
-                     "checkpoint-000000004096.pt", "checkpoint-000000004096.pt.sha256",
-                     "checkpoint-000000006144.pt.sha256"]  # no temp file; the digest is cleaned on load
+    assert files == ["checkpoint-000000002048-a000000.pt", "checkpoint-000000002048-a000000.pt.sha256",
+                     "checkpoint-000000004096-a000000.pt", "checkpoint-000000004096-a000000.pt.sha256",
+                     "checkpoint-000000006144-a000000.pt.sha256"]  # no temp file; the digest is cleaned on load
     assert kept["frames"] == 4096
     assert not digest_path(checkpoint_path(checkpointer.run_dir, 6144)).exists()
     assert checkpointer.registry.get(checkpointer.run_id).checkpoint_frames == 4096

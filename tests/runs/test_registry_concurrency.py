@@ -9,7 +9,7 @@ from collections import Counter
 import pytest
 
 from igx.runs.records import Evaluation, NewRun, WorkerIdentity
-from igx.runs.registry import Registry
+from igx.runs.registry import Progress, Registry
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -47,13 +47,13 @@ def child_main(work_name, start, results, *args):
 def write_many_small_transactions(start, url, run_id):
     with Registry(url) as registry:
         worker = WorkerIdentity.current()
-        assert [run.id for run in registry.claim(worker, run_ids=[run_id])] == [run_id]
+        (run,) = registry.claim(worker, run_ids=[run_id])
         start.wait(60)
         for step in range(STEPS):
             frames = (step + 1) * 128
             registry.add_metrics(run_id, [("loss/policy", frames, step), ("loss/value", frames, -step)])
             registry.add_evaluations(run_id, [Evaluation(run_id, frames, step / STEPS, 0.0, 9.0, 0.1, 4)])
-            registry.heartbeat([run_id], worker, {run_id: frames})
+            registry.heartbeat({run_id: run.claim_token}, {run_id: Progress(frames, 1.0)})
             registry.list_runs(limit=5)  # readers among the writers
     return run_id
 
@@ -99,7 +99,8 @@ def test_racing_claims_take_every_run_exactly_once(tmp_path):
     counts = Counter(run_id for ids in claimed for run_id in ids)
     assert set(counts) == all_ids and set(counts.values()) == {1}
     with Registry(url) as registry:
-        assert {(run.status, run.attempts) for run in registry.list_runs(limit=None)} == {("running", 1)}
+        # claimed once each, by processes that have exited since: on this machine that is lost at once
+        assert {(run.status, run.attempts) for run in registry.list_runs(limit=None)} == {("lost", 1)}
 
 
 def test_processes_creating_a_fresh_registry_at_once(tmp_path):

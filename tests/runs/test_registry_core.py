@@ -13,7 +13,7 @@ import pytest
 from igx.errors import IgxError, UnknownRun
 from igx.runs import registry as registry_module
 from igx.runs.records import Evaluation, NewRun, WorkerIdentity
-from igx.runs.registry import Registry
+from igx.runs.registry import Beat, Progress, Registry
 
 
 @pytest.fixture
@@ -129,15 +129,14 @@ def test_claim_limit_can_depend_on_the_environment(registry):
     assert len(registry.claim(worker, group="g-doom", limit=2)) == 2  # an explicit limit is the user's
 
 
-def test_heartbeat_only_touches_owned_runs_and_reports_stops(registry):
+def test_heartbeat_only_touches_held_runs_and_reports_stops(registry):
     run_a, run_b = registry.add_runs(new_runs(seeds=[0, 1]))
     me = WorkerIdentity.current()
-    registry.claim(me, limit=2)
-    stranger = WorkerIdentity(me.host, me.pid, me.pid_start_time + 100.0)
-    assert registry.heartbeat([run_a.id], stranger, {run_a.id: 500}) == set()
+    claims = {run.id: run.claim_token for run in registry.claim(me, limit=2)}
+    assert registry.heartbeat({run_a.id: "a stale claim"}, {run_a.id: Progress(500, 1.0)}) == Beat(set(), {run_a.id})
     assert registry.get(run_a.id).frames == 0
     assert registry.request_stop([run_a.id, run_a.id]) == [run_a.id]
-    assert registry.heartbeat([run_a.id, run_b.id], me, {run_a.id: 500}) == {run_a.id}
+    assert registry.heartbeat(claims, {run_a.id: Progress(500, 1.0)}) == Beat({run_a.id}, set())
     assert registry.get(run_a.id).frames == 500
     interrupted = registry.set_status(run_a.id, "interrupted", message="stop requested by user")
     assert interrupted.finished_at is not None and not interrupted.stop_requested

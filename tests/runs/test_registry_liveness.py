@@ -1,4 +1,5 @@
-"""Lost runs: a stale heartbeat plus a gone process (same host), or staleness alone (other host)."""
+"""Lost and stalled runs: on the owner's machine (host, boot id, pid namespace) a gone process is lost
+at once; elsewhere a stale heartbeat decides; a live owner whose frames stand still is stalled."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 
 from igx.runs import liveness
 from igx.runs.records import NewRun, WorkerIdentity
-from igx.runs.registry import LOST_AFTER_SECONDS, Registry
+from igx.runs.registry import LOST_AFTER_SECONDS, Beat, Progress, Registry
 
 STALE = timedelta(seconds=LOST_AFTER_SECONDS + 1)
 
@@ -78,12 +79,68 @@ def test_dead_process_with_stale_heartbeat_is_lost(registry, dead_process):
     assert [r.id for r in registry.requeue([run.id])] == [run.id]
 
 
-def test_live_process_with_stale_heartbeat_is_not_lost(registry):
+def test_live_process_with_stale_heartbeat_is_not_lost_but_stalled(registry):
     run = running_run(registry, WorkerIdentity.current())
     later = run.heartbeat_at + timedelta(hours=1)
-    assert registry.effective_status(run, now=later) == "running"
+    assert registry.effective_status(run, now=later) == "stalled"  # alive, no progress for an hour
     assert registry.mark_lost(now=later) == []
-    assert registry.requeue([run.id]) == []  # running and alive: left alone
+    assert registry.requeue([run.id]) == []  # alive: left alone unless stalled ones are asked for
+
+
+def test_dead_owner_on_this_machine_is_lost_at_once(registry, dead_process):
+    pid, started = dead_process
+    here = WorkerIdentity.current()
+    owner = WorkerIdentity(here.host, pid, started, here.boot_id, here.pid_namespace)
+    run = running_run(registry, owner)
+    assert registry.get(run.id).status == "lost"  # the heartbeat is fresh: the dead pid decides
+    assert registry.mark_lost() == [run.id]
+    assert [r.id for r in registry.requeue([run.id])] == [run.id]
+
+
+@pytest.mark.parametrize("elsewhere", ["boot id", "pid namespace"])
+def test_same_host_name_on_another_machine_is_judged_by_its_heartbeat(registry, dead_process, elsewhere):
+    """Containers share host names, and a pid means something only in its namespace: a dead pid
+    here says nothing of a process that lives on another kernel or in another namespace."""
+    pid, started = dead_process
+    here = WorkerIdentity.current()
+    boot, namespace = here.boot_id, here.pid_namespace
+    if elsewhere == "boot id":
+        boot = "another-kernel"
+    else:
+        namespace = "pid:[1]"
+    run = running_run(registry, WorkerIdentity(here.host, pid, started, boot, namespace))
+    assert registry.effective_status(run, now=run.heartbeat_at + timedelta(seconds=30)) == "running"
+    assert registry.effective_status(run, now=run.heartbeat_at + STALE) == "lost"
+
+
+def test_progress_that_stands_still_reads_stalled(registry, monkeypatch):
+    here = WorkerIdentity.current()
+    run = running_run(registry, here)
+    claims = {run.id: run.claim_token}
+    registry.heartbeat(claims, {run.id: Progress(2048, longest_gap_seconds=120.0)})
+    moved = registry.get(run.id)
+    assert moved.frames == 2048 and moved.stall_after == 1200.0  # 10 x the longest gap seen
+    assert registry.effective_status(moved, now=moved.progress_at + timedelta(seconds=1100)) == "running"
+    assert registry.effective_status(moved, now=moved.progress_at + timedelta(seconds=1300)) == "stalled"
+    registry.heartbeat(claims, {run.id: Progress(2048, longest_gap_seconds=120.0)})  # beats, no progress
+    assert registry.get(run.id).progress_at == moved.progress_at
+    monkeypatch.setenv(liveness.STALLED_AFTER_ENV, "5")
+    assert registry.effective_status(moved, now=moved.progress_at + timedelta(seconds=6)) == "stalled"
+    assert [r.id for r in registry.list_runs(status="stalled")] == []  # live and just moved
+    assert [r.id for r in registry.requeue([run.id], stalled=True)] == []
+    monkeypatch.setenv(liveness.STALLED_AFTER_ENV, "0")
+    assert [r.id for r in registry.list_runs(status="stalled")] == [run.id]
+    (requeued,) = registry.requeue([run.id], stalled=True)
+    assert requeued.status == "queued" and requeued.claim_token is None
+    assert registry.heartbeat(claims, {run.id: Progress(4096, 1.0)}).gone == {run.id}  # fenced out
+
+
+def test_a_minimum_stall_limit_of_ten_minutes(registry):
+    run = running_run(registry, WorkerIdentity.current())
+    registry.heartbeat({run.id: run.claim_token}, {run.id: Progress(2048, longest_gap_seconds=1.0)})
+    moved = registry.get(run.id)
+    assert registry.effective_status(moved, now=moved.progress_at + timedelta(seconds=590)) == "running"
+    assert registry.effective_status(moved, now=moved.progress_at + timedelta(seconds=610)) == "stalled"
 
 
 def test_stale_heartbeat_from_another_host_is_lost(registry):
@@ -109,7 +166,7 @@ def test_a_worker_that_was_marked_lost_by_mistake_comes_back(registry):
     worker = WorkerIdentity("other-node.example", 4242, 1.0e9)
     run = running_run(registry, worker)
     assert registry.mark_lost(now=run.heartbeat_at + STALE) == [run.id]
-    assert registry.heartbeat([run.id], worker, {run.id: 10}) == set()
+    assert registry.heartbeat({run.id: run.claim_token}, {run.id: Progress(10, 1.0)}) == Beat(set(), set())
     assert registry.get(run.id).status == "running"
     registry.requeue([run.id])  # not lost any more: stays running
     assert registry.get(run.id).status == "running"

@@ -127,15 +127,39 @@ def test_older_schema_is_migrated_once(tmp_path, monkeypatch):
         applied.append(True)
         conn.execute(sa.text("create table run_notes (run_id text, note text)"))
 
-    monkeypatch.setattr(migrations, "MIGRATIONS", [add_notes_table])
+    monkeypatch.setattr(migrations, "MIGRATIONS", [*migrations.MIGRATIONS, add_notes_table])
     with Registry(sqlite_url(path)) as registry:
         assert registry.get(run_id).config == {"lr": 0.1}
     with Registry(sqlite_url(path)):
         pass
     assert applied == [True]
+    newest = str(migrations.schema_version())
     with sqlite3.connect(path) as conn:
-        assert conn.execute("select value from igx_meta where key = 'schema_version'").fetchone() == ("2",)
+        assert conn.execute("select value from igx_meta where key = 'schema_version'").fetchone() == (newest,)
         assert conn.execute("select count(*) from run_notes").fetchone() == (0,)
+
+
+VERSION_2_COLUMNS = ("boot_id", "pid_namespace", "progress_at", "stall_after")
+
+
+def test_a_version_1_registry_gains_the_owner_machine_and_progress_columns(tmp_path):
+    """A file as igx wrote it before schema version 2: the migration adds the columns, keeps every
+    row, and a worker of this igx can claim and beat on it."""
+    path = tmp_path / "registry.db"
+    run_id = filled_registry(path)
+    with sqlite3.connect(path) as conn:
+        for column in VERSION_2_COLUMNS:
+            conn.execute(f"alter table runs drop column {column}")
+        conn.execute("update igx_meta set value = '1' where key = 'schema_version'")
+    with Registry(sqlite_url(path)) as registry:
+        assert registry.get(run_id).config == {"lr": 0.1}
+        assert [e.frames for e in registry.evaluations(run_id)] == [8192]
+        (claimed,) = registry.claim(WorkerIdentity.current(), run_ids=[run_id])
+        assert claimed.boot_id is not None and claimed.progress_at is not None
+    with sqlite3.connect(path) as conn:
+        columns = {row[1] for row in conn.execute("pragma table_info(runs)")}
+        assert set(VERSION_2_COLUMNS) <= columns
+        assert conn.execute("select value from igx_meta where key = 'schema_version'").fetchone() == ("2",)
 
 
 @pytest.mark.parametrize("how", ["file mode", "url"])
