@@ -14,11 +14,13 @@ from igx.cli.manage import rm_command, stop_command
 from igx.cli.replay import replay_command
 from igx.cli.run import resume_command, run_command
 
+EXIT_FAILURE = 1
 EXIT_USAGE = 2
 
 
 def guarded(command):
-    """User errors (IgxError) become one line on stderr and exit status 2, never a traceback."""
+    """User errors (IgxError) become one line on stderr and exit status 2, never a traceback;
+    a full registry disk exits 1: nothing was wrong with the command, it could not be recorded."""
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
@@ -30,9 +32,15 @@ def guarded(command):
             from igx.cli.output import error
 
             error(str(exc))
-            raise typer.Exit(EXIT_USAGE) from None
+            raise typer.Exit(exit_status(exc)) from None
 
     return wrapper
+
+
+def exit_status(exc: Exception) -> int:
+    from igx.runs.db import RegistryFull  # only on the error path: db imports SQLAlchemy
+
+    return EXIT_FAILURE if isinstance(exc, RegistryFull) else EXIT_USAGE
 
 
 app = typer.Typer(

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from igx.cli import output
@@ -54,8 +55,8 @@ def envs_command(ctx: typer.Context, as_json: bool = typer.Option(False, "--json
     for column in ("id", "paper name", "gym id", "family", "size", "max_steps", "V_E", "V*_L", "gap"):
         table.add_column(column)
     for i in infos:
-        table.add_row(i.id, i.paper_name, i.gym_id, i.family, i.size, str(i.max_steps),
-                      fmt_value(i.v_expert), fmt_value(i.v_agent_optimal), fmt_value(i.gap))
+        table.add_row(*(escape(str(cell)) for cell in (i.id, i.paper_name, i.gym_id, i.family, i.size)),
+                      str(i.max_steps), fmt_value(i.v_expert), fmt_value(i.v_agent_optimal), fmt_value(i.gap))
     output.stdout.print(table)
     output.stdout.print("ViZDoom rooms have no exact values: the expert's measured success rate "
                         "is their reference (`igx envs --json`: expert_success_rate).", highlight=False)
@@ -78,11 +79,12 @@ def envs_show(
 def show_minigrid(env_id: str, target: Path) -> None:
     from environments.minigrid import render
 
-    output.stdout.print(render.map_text(env_id), highlight=False)
+    output.stdout.print(render.map_text(env_id), highlight=False, markup=False)
     for colour in ("red", "blue"):
-        output.stdout.print(f"expert path, goal {colour}: {render.expert_path_text(env_id, colour)}", highlight=False)
+        output.stdout.print(f"expert path, goal {colour}: {render.expert_path_text(env_id, colour)}",
+                            highlight=False, markup=False)
     render.save_map_png(env_id, target)
-    output.stdout.print(f"picture: {target}", highlight=False)
+    output.stdout.print(f"picture: {target}", highlight=False, markup=False)
 
 
 def show_graph(env_id: str, target: Path) -> None:
@@ -92,15 +94,16 @@ def show_graph(env_id: str, target: Path) -> None:
 
     example, info = get_example(env_id), environments.get_env_info(env_id)
     names = example.node_names
-    output.stdout.print(f"{info.paper_name}: start at {names[0]}, hidden X uniform in {{0, 1}}", highlight=False)
+    plain = dict(highlight=False, markup=False)  # "-> [0: B, 1: C]" is text, not markup
+    output.stdout.print(f"{info.paper_name}: start at {names[0]}, hidden X uniform in {{0, 1}}", **plain)
     for node, successors in enumerate(example.successors):
         if successors:
             targets = ", ".join(f"{i}: {names[s]}" for i, s in enumerate(successors))
-            output.stdout.print(f"  {names[node]} -> [{targets}]", highlight=False)
+            output.stdout.print(f"  {names[node]} -> [{targets}]", **plain)
     pays = ", ".join(f"{names[t]} pays when X={x}" for x, t in enumerate(example.paying_terminal))
     reveals = ", ".join(names[n] for n in sorted(example.revealing_nodes))
-    output.stdout.print(f"  terminals: {pays}; X is revealed at {reveals}", highlight=False)
-    output.stdout.print(f"  V_E = {info.v_expert:.4f}, V*_L = {info.v_agent_optimal:.4f} (exact)", highlight=False)
+    output.stdout.print(f"  terminals: {pays}; X is revealed at {reveals}", **plain)
+    output.stdout.print(f"  V_E = {info.v_expert:.4f}, V*_L = {info.v_agent_optimal:.4f} (exact)", **plain)
 
 
 def show_vizdoom(env_id: str, target: Path) -> None:
@@ -112,8 +115,8 @@ def show_vizdoom(env_id: str, target: Path) -> None:
     output.stdout.print("72 steps at frame skip 8; actions forward, turn left, turn right, use; +2 exit, -2 death "
                         "(one hit kills), 0 timeout, -0.001 per step plus an exploration bonus, -0.05 early stop",
                         highlight=False)
-    output.stdout.print(f"map: {target}", highlight=False)
-    output.stdout.print(f"first-person frame: {first_person}", highlight=False)
+    output.stdout.print(f"map: {target}", highlight=False, markup=False)
+    output.stdout.print(f"first-person frame: {first_person}", highlight=False, markup=False)
 
 
 SHOW_BY_FAMILY = {"minigrid": show_minigrid, "graph": show_graph, "vizdoom": show_vizdoom}
@@ -147,4 +150,4 @@ def algos_command(as_json: bool = typer.Option(False, "--json", help="Print the 
         terms = {t["coef"] for s in row["streams"] for t in (*s["losses"], *s["rewards"])}
         others = {k: v for k, v in row["coefficients"].items() if k not in terms}
         extra = " (also " + ", ".join(f"{k}={v:g}" for k, v in others.items()) + ")" if others else ""
-        output.stdout.print(f"[bold]{row['id']}[/bold]: {row['notes']}{extra}", highlight=False)
+        output.stdout.print(f"[bold]{escape(row['id'])}[/bold]: {escape(row['notes'] + extra)}", highlight=False)

@@ -58,13 +58,6 @@ def resolve_algos(names: list[str] | None) -> list[str] | None:
     return resolved
 
 
-def notice(text: str) -> None:
-    """A note on stderr, shown literally: "[group abc]" in it is no Rich markup."""
-    from rich.markup import escape
-
-    output.notice(escape(text))
-
-
 def chosen_format(as_json: bool, as_csv: bool, as_markdown: bool, as_latex: bool) -> str | None:
     chosen = [name for name, flag in zip(FORMATS, (as_json, as_csv, as_markdown, as_latex)) if flag]
     if len(chosen) > 1:
@@ -143,7 +136,7 @@ def draw_figure(registry, query, band: str, bootstrap, out: Path | None, fmt: st
     for path in result.paths:
         output.stdout.print(str(path), highlight=False, markup=False, soft_wrap=True)
     for note in result.notes:
-        notice(note)
+        output.notice(note)  # shown literally: "[group abc]" is no markup
     if commands:
         output.stdout.print("# igx run lines that would fill the grid's gaps:", highlight=False, markup=False)
         for line in commands:
@@ -176,7 +169,7 @@ def print_tables(tables, notes: list[str], fmt: str | None, rows_for_csv) -> Non
         return
     sys.stdout.write(render.render_csv(rows_for_csv()) if fmt == "csv" else render.render_latex(tables))
     for note in notes:
-        notice(note)
+        output.notice(note)  # shown literally: "[group abc]" is no markup
 
 
 def print_comparison(comparison, fmt: str | None) -> None:

@@ -1,4 +1,9 @@
-"""`igx ls`, `igx show`, `igx info`: read the registry (never import torch)."""
+"""`igx ls`, `igx show`, `igx info`: read the registry (never import torch).
+
+Everything shown comes from the registry or the environment (run names, errors, configuration,
+IGX_HOME) and may contain "[...]": it goes into Rich escaped, so it prints as it is and is never
+taken for markup; only the styling written here is markup.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ from importlib import metadata
 from typing import Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from igx.cli import output
@@ -59,7 +65,7 @@ def runs_table(runs) -> Table | str:
     for column in ("id", "name", "status", "frames", "last eval", "age"):
         table.add_column(column, justify="right" if column in ("frames", "last eval", "age") else "left")
     for run in runs:
-        table.add_row(run.id, run.name, styled(run.status), output.fmt_frames(run.frames, run.frames_total),
+        table.add_row(escape(run.id), escape(run.name), styled(run.status), output.fmt_frames(run.frames, run.frames_total),
                       output.fmt_return(run.last_eval_return), output.age(run.created_at))
     return table
 
@@ -97,16 +103,18 @@ def show_command(
         output.print_json(data)
         return
     console = output.stdout
-    console.print(f"[bold]{run.name}[/bold]  id {run.id}  group {run.group}  status {styled(run.status)}")
-    console.print(f"frames {run.frames}/{run.frames_total}   attempts {run.attempts}   host {run.host or '-'}   pid {run.pid or '-'}")
-    console.print(f"checkpoint {run.checkpoint or '-'}", highlight=False)
-    console.print(f"log        {run.log_path or '-'}", highlight=False)
+    console.print(f"[bold]{escape(run.name)}[/bold]  id {escape(run.id)}  group {escape(run.group)}"
+                  f"  status {styled(run.status)}")
+    console.print(f"frames {run.frames}/{run.frames_total}   attempts {run.attempts}"
+                  f"   host {escape(run.host or '-')}   pid {run.pid or '-'}")
+    console.print(f"checkpoint {run.checkpoint or '-'}", highlight=False, markup=False)
+    console.print(f"log        {run.log_path or '-'}", highlight=False, markup=False)
     if run.error:
-        console.print(f"[red]error[/red] {run.error.strip()}", highlight=False)
+        console.print(f"[red]error[/red] {escape(run.error.strip())}", highlight=False)
     console.print(key_value_table("config", run.config))
     events = Table("status", "at", "message", title="history", title_justify="left", box=None)
     for event in data["events"]:
-        events.add_row(styled(event["status"]), event["at"] or "-", event["message"] or "")
+        events.add_row(styled(event["status"]), event["at"] or "-", escape(event["message"] or ""))
     console.print(events)
     console.print(evaluations_table(data["evaluations"]))
 
@@ -114,7 +122,7 @@ def show_command(
 def key_value_table(title: str, values: dict) -> Table:
     table = Table("key", "value", title=title, title_justify="left", box=None)
     for key in sorted(values):
-        table.add_row(key, str(values[key]))
+        table.add_row(escape(str(key)), escape(str(values[key])))
     return table
 
 
@@ -139,14 +147,17 @@ def package_version(name: str) -> str:
 
 
 def info_command(as_json: bool = typer.Option(False, "--json", help="Print a JSON object.")) -> None:
-    """Print the resolved data directory, database URL and versions."""
+    """Print the resolved data directory, database URL (without its password) and versions."""
     from igx import __version__
     from igx.runs import paths
+    from igx.runs.db import registry_url
 
+    url = paths.database_url()
+    registry_url(url)  # a URL no command can use is a configuration error here too (exit 2)
     data = {
         "igx": __version__,
         "igx_home": str(paths.igx_home()),
-        "database_url": paths.database_url(),
+        "database_url": paths.hide_passwords(url),
         "storage": str(paths.storage_root()),
         "python": platform.python_version(),
         **{name: package_version(name) for name in ("torch", "gymnasium", "minigrid", "sqlalchemy", "typer", "numpy")},
@@ -155,7 +166,7 @@ def info_command(as_json: bool = typer.Option(False, "--json", help="Print a JSO
         data["runs"] = len(open_registry_for_reading().list_runs(limit=None))
     except Exception as exc:  # info must still print what it resolved when the registry is unusable
         data["runs"] = None
-        data["registry_error"] = str(exc)
+        data["registry_error"] = paths.hide_passwords(str(exc))
     if as_json:
         output.print_json(data)
         return

@@ -22,12 +22,25 @@ def print_json(value) -> None:
     sys.stdout.write(json.dumps(value, indent=2, sort_keys=False, default=str) + "\n")
 
 
+def printable(text: str) -> str:
+    """What a notice or an error may show of `text`: no URL password (a driver's message may
+    quote the registry URL), and Rich markup in it shown literally, not interpreted."""
+    from igx.runs.paths import hide_passwords
+
+    return escape(hide_passwords(text))
+
+
+def one_line(text: str) -> str:
+    """An error is one line: a driver's multi-line message (libpq adds hints) is joined up."""
+    return " ".join(part.strip() for part in text.splitlines() if part.strip())
+
+
 def notice(message: str) -> None:
-    stderr.print(f"[dim]igx:[/dim] {escape(message)}", highlight=False)
+    stderr.print(f"[dim]igx:[/dim] {printable(message)}", highlight=False)
 
 
 def error(message: str) -> None:
-    stderr.print(f"[bold red]error:[/bold red] {escape(message)}", highlight=False, markup=True)
+    stderr.print(f"[bold red]error:[/bold red] {printable(one_line(message))}", highlight=False, markup=True)
 
 
 def age(moment: datetime | None, now: datetime | None = None) -> str:

@@ -5,12 +5,20 @@ SQLite under many worker processes is where "database is locked" comes from (Opt
 for every write (a deferred transaction that later upgrades to a write lock fails at once instead of
 waiting), short transactions, and a jittered back-off that keeps retrying a locked write for at
 least RETRY_SECONDS beyond the busy timeout. All SQLite specifics live in the dialect hooks below.
+
+Only a SQLite *file* or PostgreSQL can be a registry: an in-memory SQLite database exists inside
+one process, and the CLI and every worker are separate processes, each of which would see its own
+empty registry. A URL is named in messages without its password (`paths.hide_passwords`).
+
+A registry on a full disk fails its writes with `RegistryFull`, which the CLI reports with exit
+status 1 (not a usage error) and the worker catches to checkpoint and stop.
 """
 
 from __future__ import annotations
 
 import os
 import random
+import shutil
 import sqlite3
 import time
 import urllib.parse
@@ -41,6 +49,10 @@ class ReadOnlyRegistry(RegistryError):
     """A write was asked of a registry that can only be read."""
 
 
+class RegistryFull(RegistryError):
+    """A write failed because the disk (or the database server's disk) holding the registry is full."""
+
+
 class NetworkFilesystemWarning(UserWarning):
     """SQLite's locks are unreliable on network file systems; the registry may be corrupted."""
 
@@ -51,8 +63,8 @@ class Database:
 
     def __init__(self, url: str, *, retry_seconds: float = RETRY_SECONDS) -> None:
         self.url = url
-        parsed = with_default_driver(sa.make_url(url))
-        self.display_url = parsed.render_as_string(hide_password=True)
+        parsed = registry_url(url)
+        self.display_url = paths.hide_passwords(parsed.render_as_string(hide_password=True))
         self.dialect = parsed.get_backend_name()
         self.retry_seconds = retry_seconds
         self.sqlite_path = _sqlite_file(parsed) if self.dialect == "sqlite" else None
@@ -76,10 +88,22 @@ class Database:
             raise ReadOnlyRegistry(message)
         try:
             return self._with_retry(work, write=True)
-        except sa.exc.OperationalError as exc:
-            if "readonly" in str(exc.orig).lower():  # e.g. a read-only mount we did not detect
-                raise ReadOnlyRegistry(message) from exc
+        except sa.exc.DBAPIError as exc:
+            if isinstance(exc, sa.exc.OperationalError) and "readonly" in str(exc.orig).lower():
+                raise ReadOnlyRegistry(message) from exc  # e.g. a read-only mount we did not detect
+            if _is_disk_full(exc):
+                raise RegistryFull(self._disk_full_message(what)) from exc
             raise
+
+    def _disk_full_message(self, what: str) -> str:
+        if self.sqlite_path is None:
+            return (f"registry {self.location}: the database server's disk is full, cannot {what};"
+                    " free space on the server, then igx resume")
+        try:
+            free = f"{format_bytes(shutil.disk_usage(self.sqlite_path.parent).free)} free"
+        except OSError:
+            free = "free space unknown"
+        return f"registry {self.location}: the disk is full ({free}), cannot {what}; free space, then igx resume"
 
     def enable_wal(self) -> None:
         """Switch a writable SQLite file to WAL (persistent in the file; a no-op once set).
@@ -161,11 +185,52 @@ def open_database(url: str, *, retry_seconds: float = RETRY_SECONDS) -> Database
         db = Database(url, retry_seconds=retry_seconds)
     except ImportError as exc:
         raise ConfigError(_missing_driver(url, exc)) from exc
-    except sa.exc.ArgumentError as exc:
-        raise ConfigError(f"cannot use registry URL {_without_password(url)}: {exc}") from exc
+    except sa.exc.ArgumentError as exc:  # e.g. a query argument the dialect refuses
+        raise ConfigError(f"cannot use registry URL {_without_password(url)}: {exc}; {VALID_URLS}") from exc
     if db.sqlite_path is not None and not db.sqlite_path.exists():
         paths.ensure_dir(db.sqlite_path.parent, what="registry directory")
     return db
+
+
+VALID_URLS = "use a SQLite file (sqlite:////abs/path/registry.db) or PostgreSQL (postgresql://user@host/db)"
+SUPPORTED_BACKENDS = ("sqlite", "postgresql")
+
+
+def registry_url(url: str) -> sa.URL:
+    """`url` parsed, with igx's default driver; ConfigError, naming the URL without its password
+    and what is valid, for one that cannot be parsed, names another database, or is in memory."""
+    shown = _without_password(url)
+    try:
+        parsed = with_default_driver(sa.make_url(url))
+    except sa.exc.ArgumentError:
+        raise ConfigError(f"registry URL {shown} is not a database URL; {VALID_URLS}") from None
+    except ValueError as exc:  # SQLAlchemy turns the port into an int without checking it
+        raise ConfigError(f"registry URL {shown} cannot be parsed ({_parse_problem(url, exc)}); {VALID_URLS}") from None
+    backend = parsed.get_backend_name()
+    if backend not in SUPPORTED_BACKENDS:
+        raise ConfigError(f"registry URL {shown}: the registry supports SQLite and PostgreSQL, not {backend}; {VALID_URLS}")
+    if backend == "sqlite" and _sqlite_file(parsed) is None:
+        raise ConfigError(f"registry URL {shown} is an in-memory SQLite database, which every igx process"
+                          f" (the command, each worker) would see empty; {VALID_URLS}")
+    return parsed
+
+
+def _parse_problem(url: str, exc: ValueError) -> str:
+    try:
+        urllib.parse.urlsplit(url).port
+    except ValueError:
+        return "its port is not a number"
+    return str(exc)
+
+
+def format_bytes(count: int) -> str:
+    """1536 -> "1.5 KiB", 12288 -> "12 KiB": free space in a message."""
+    size, unit = float(count), "B"
+    for larger in ("KiB", "MiB", "GiB"):
+        if size < 1024:
+            break
+        size, unit = size / 1024, larger
+    return f"{size:.0f} {unit}" if unit == "B" or size >= 10 else f"{size:.1f} {unit}"
 
 
 def with_default_driver(parsed: sa.URL) -> sa.URL:
@@ -185,10 +250,9 @@ def _missing_driver(url: str, exc: ImportError) -> str:
 
 
 def _without_password(url: str) -> str:
-    try:
-        return sa.make_url(url).render_as_string(hide_password=True)
-    except sa.exc.ArgumentError:
-        return "(unparseable URL)"
+    """`url` as messages show it; a pattern, not SQLAlchemy, so that it works on URLs that fail
+    to parse too (a bad port is exactly such a URL)."""
+    return paths.hide_passwords(url)
 
 
 def upsert(conn: Connection, table: sa.Table, rows: Sequence[dict], keys: Sequence[str]) -> None:
@@ -237,7 +301,10 @@ def _install_sqlite_hooks(engine: Engine) -> None:
         cursor = dbapi_connection.cursor()
         cursor.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
         cursor.execute("PRAGMA foreign_keys=ON")  # per connection; the cascades depend on it
-        cursor.execute("PRAGMA synchronous=NORMAL")  # durable enough under WAL, far fewer fsyncs
+        # FULL: every commit is fsynced before it returns. Under WAL, NORMAL lets the last commits
+        # roll back after a power loss while the checkpoints they describe (fsynced) survive. The
+        # cost, one fsync a commit, is what `python -m igx.runs.loadbench --writes-only` measures.
+        cursor.execute("PRAGMA synchronous=FULL")
         cursor.close()
 
     @sa.event.listens_for(engine, "begin")
@@ -283,6 +350,16 @@ def _is_lock_contention(exc: Exception) -> bool:
     orig = getattr(exc, "orig", exc)
     code = getattr(orig, "pgcode", None) or getattr(orig, "sqlstate", None)
     return code in ("40001", "40P01", "55P03")
+
+
+def _is_disk_full(exc: sa.exc.DBAPIError) -> bool:
+    """SQLITE_FULL ("database or disk is full"), or PostgreSQL's disk_full (SQLSTATE 53100)."""
+    orig = getattr(exc, "orig", exc)
+    if getattr(orig, "sqlite_errorcode", None) == sqlite3.SQLITE_FULL:
+        return True
+    if "database or disk is full" in str(orig).lower():
+        return True
+    return (getattr(orig, "pgcode", None) or getattr(orig, "sqlstate", None)) == "53100"
 
 
 def _on_network_fs(path: Path) -> bool:

@@ -1,7 +1,7 @@
 """Load benchmark: a registry of 100,000 runs and 10 million metric rows, then the listing commands
 timed as a user runs them.
 
-    python -m igx.runs.loadbench [--path /tmp/igx-loadbench] [--refill] [--repeats 3]
+    python -m igx.runs.loadbench [--path /tmp/igx-loadbench] [--refill] [--repeats 3] [--writes-only]
 
 The registry is filled through the public API only (add_runs, claim, set_status, add_evaluations,
 add_metrics in chunks) and kept under --path between invocations: filling takes minutes, timing
@@ -9,6 +9,11 @@ seconds. Targets (issue #9): `igx ls` under 1 s, `igx ls --all -q` under 3 s, `i
 0.5 s, `igx compare` over 720 runs under 5 s. Each command is timed as a fresh process (what a
 user waits for) and beside it the same command on an empty registry (interpreter and imports), so
 the part that grows with the registry can be told apart.
+
+Beside the reads, the write throughput: --writers processes, each flushing metric rows the way a
+worker's sink does (one `add_metrics` of --rows-per-flush rows, then one `update_progress`: two
+commits a flush) into a fresh registry of its own, all at once. That is the figure the registry's
+durability setting (`PRAGMA synchronous`, see db.py) costs: every commit waits for its fsync.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ METRIC_KEYS = 8
 METRIC_CHUNK = 4_000  # rows per add_metrics call: 500 updates of 8 keys, a long run's history
 ADD_CHUNK = 1_000
 DEAD_OWNER = (3_999_999, 1.0)  # a pid and start time no live process has: its runs read `lost`
+WRITERS, FLUSHES, ROWS_PER_FLUSH = 4, 200, 64  # 64 rows: 8 updates of 8 keys, a 2 s flush of a fast run
 TARGETS = {"ls": 1.0, "ls --all -q": 3.0, "show": 0.5, "compare (720 runs)": 5.0}
 
 
@@ -218,6 +224,66 @@ def report(path: Path, repeats: int) -> dict:
             "load_average": os.getloadavg(), "commands": rows}
 
 
+def write_flushes(url: str, run_id: str, flushes: int, rows: int, start, results) -> None:
+    """One writer process: `flushes` sink flushes, each timed; the timings go to `results`."""
+    from igx.runs.registry import Registry
+
+    keys = [f"loss/term{k}" for k in range(METRIC_KEYS)]
+    updates = max(1, rows // METRIC_KEYS)  # rows are METRIC_KEYS keys per update
+    with Registry(url) as registry:
+        start.wait()  # every writer is connected: they begin together
+        seconds = []
+        for flush in range(flushes):
+            batch = [(keys[r % METRIC_KEYS], 128 * (flush * updates + r // METRIC_KEYS + 1), float(r))
+                     for r in range(rows)]
+            began = time.monotonic()
+            registry.add_metrics(run_id, batch)
+            registry.update_progress(run_id, frames=128 * (flush + 1) * updates)
+            seconds.append(time.monotonic() - began)
+    results.put(seconds)
+
+
+def write_throughput(folder: Path, writers: int, flushes: int, rows: int) -> dict:
+    """`writers` processes flushing at once into a fresh registry under `folder`: rows and commits
+    per second over the whole burst, and each flush's latency (median, 99th percentile)."""
+    import multiprocessing
+
+    from igx.runs.registry import Registry
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for suffix in ("", "-wal", "-shm"):
+        Path(f"{folder / 'registry.db'}{suffix}").unlink(missing_ok=True)
+    url = f"sqlite:///{folder / 'registry.db'}"
+    with Registry(url) as registry:
+        run_ids = [run.id for run in enqueue_writers(registry, writers)]
+    context = multiprocessing.get_context("spawn")  # fresh interpreters, like workers
+    start, results = context.Barrier(writers + 1), context.Queue()
+    processes = [context.Process(target=write_flushes, args=(url, run_id, flushes, rows, start, results))
+                 for run_id in run_ids]
+    for process in processes:
+        process.start()
+    start.wait()
+    began = time.monotonic()
+    latencies = sorted(s for _ in processes for s in results.get())
+    elapsed = time.monotonic() - began
+    for process in processes:
+        process.join()
+    return {"writers": writers, "flushes_per_writer": flushes, "rows_per_flush": rows,
+            "seconds": elapsed, "rows_per_second": writers * flushes * rows / elapsed,
+            "commits_per_second": 2 * writers * flushes / elapsed,
+            "flush_median_ms": 1000 * statistics.median(latencies),
+            "flush_p99_ms": 1000 * latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))]}
+
+
+def enqueue_writers(registry, writers: int) -> list:
+    from igx.agents.config import resolve
+    from igx.runs.records import NewRun
+
+    resolved = resolve("ppo", "example_1", "graph", {"frames": 65536})
+    return registry.add_runs([NewRun(resolved.group, "ppo", "example_1", seed, 65536, {**resolved.config, "seed": seed})
+                              for seed in range(writers)])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m igx.runs.loadbench", description=__doc__.splitlines()[0])
     parser.add_argument("--path", type=Path, default=Path("/tmp/igx-loadbench"), help="where the filled registry is kept")
@@ -225,7 +291,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="timings per command (the median is reported)")
     parser.add_argument("--runs", type=int, default=RUNS, help="runs in a new registry (try the bench small)")
     parser.add_argument("--metric-rows", type=int, default=METRIC_ROWS, help="metric rows in a new registry")
+    parser.add_argument("--writers", type=int, default=WRITERS, help="processes writing at once in the write bench")
+    parser.add_argument("--flushes", type=int, default=FLUSHES, help="sink flushes per writer")
+    parser.add_argument("--rows-per-flush", type=int, default=ROWS_PER_FLUSH, help="metric rows per flush")
+    parser.add_argument("--writes-only", action="store_true", help="only the write bench (no 100,000-run registry)")
     args = parser.parse_args(argv)
+    writes = write_throughput(args.path.parent / (args.path.name + "-writes"), args.writers, args.flushes,
+                              args.rows_per_flush)
+    print(f"writes: {writes['rows_per_second']:,.0f} metric rows/s, {writes['commits_per_second']:,.0f} commits/s"
+          f" ({args.writers} writers x {args.flushes} flushes of {args.rows_per_flush} rows; flush median"
+          f" {writes['flush_median_ms']:.1f} ms, p99 {writes['flush_p99_ms']:.1f} ms)", file=sys.stderr)
+    if args.writes_only:
+        print(json.dumps({"writes": writes, "load_average": os.getloadavg()}, indent=2))
+        return 0
     population = Population(runs=args.runs, metric_rows=args.metric_rows)
     kept = args.path / "population.json"
     if kept.exists() and {k: v for k, v in json.loads(kept.read_text()).items() if k in asdict(population)} != asdict(population):
@@ -235,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
             for suffix in ("", "-wal", "-shm"):
                 Path(f"{args.path / 'registry.db'}{suffix}").unlink(missing_ok=True)
         print(f"filled in {fill(args.path, population):.0f} s", file=sys.stderr)
-    result = report(args.path, args.repeats)
+    result = {**report(args.path, args.repeats), "writes": writes}
     print(json.dumps(result, indent=2))
     for name, row in result["commands"].items():
         verdict = "ok" if row["seconds"] < row["target"] else "MISSED"

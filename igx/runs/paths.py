@@ -5,17 +5,24 @@ workers it starts): with Ray it must be a path every node sees. Otherwise under 
 
 Resolving a path never touches the disk; only `ensure_dir` (used when something must be created)
 does, so that reading an existing read-only registry works from an unwritable directory.
+
+The registry URL may carry a password. It reaches a worker either in its environment
+(`IGX_DATABASE_URL`: local workers, whose environment nobody displays) or as the path of a file
+only the user can read (`IGX_DATABASE_URL_FILE`: Ray tasks, whose runtime environment Ray shows
+on its dashboard and in its logs). Whatever prints a URL passes it through `hide_passwords`.
 """
 
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from igx.errors import ConfigError
 
 HOME_ENV = "IGX_HOME"
 DATABASE_URL_ENV = "IGX_DATABASE_URL"
+DATABASE_URL_FILE_ENV = "IGX_DATABASE_URL_FILE"
 STORAGE_ENV = "IGX_STORAGE"
 DEFAULT_HOME = "igx-runs"  # in the working directory, like MLflow's ./mlruns
 REGISTRY_FILE = "registry.db"
@@ -28,11 +35,44 @@ def igx_home() -> Path:
 
 
 def database_url() -> str:
-    """The registry URL: `$IGX_DATABASE_URL`, else a SQLite file inside the data directory."""
+    """The registry URL: `$IGX_DATABASE_URL`, else the content of the file named by
+    `$IGX_DATABASE_URL_FILE`, else a SQLite file inside the data directory."""
     explicit = os.environ.get(DATABASE_URL_ENV)
     if explicit:
         return explicit
+    url_file = os.environ.get(DATABASE_URL_FILE_ENV)
+    if url_file:
+        return read_database_url_file(Path(url_file))
     return f"sqlite:///{igx_home() / REGISTRY_FILE}"
+
+
+def read_database_url_file(path: Path) -> str:
+    try:
+        url = path.read_text(encoding="utf-8").strip()
+    except OSError as exc:
+        raise ConfigError(f"{DATABASE_URL_FILE_ENV} {path} cannot be read: {exc.strerror or exc}") from exc
+    if not url:
+        raise ConfigError(f"{DATABASE_URL_FILE_ENV} {path} is empty; it must hold the registry URL")
+    return url
+
+
+# scheme://user:PASSWORD@ (greedy to the token's last "@": a raw "@" inside a password is common),
+# and password=VALUE in a query string or a libpq connection string
+_USERINFO_PASSWORD = re.compile(r"(?P<head>\b[A-Za-z][A-Za-z0-9+.-]*://[^:/@\s]*):(?P<password>\S*)@")
+_PASSWORD_PARAMETER = re.compile(r"(?P<head>\bpassword=)(?P<password>[^&\s]+)", re.IGNORECASE)
+HIDDEN = "***"
+
+
+def hide_passwords(text: str) -> str:
+    """`text` with the password of every URL in it replaced by ***: what may be printed or logged."""
+    text = _USERINFO_PASSWORD.sub(lambda m: f"{m['head']}:{HIDDEN}@", text)
+    return _PASSWORD_PARAMETER.sub(lambda m: f"{m['head']}{HIDDEN}", text)
+
+
+def url_is_explicit() -> bool:
+    """Whether the registry URL was given (`IGX_DATABASE_URL` or its file) rather than the
+    default SQLite file, which needs IGX_HOME to exist."""
+    return bool(os.environ.get(DATABASE_URL_ENV) or os.environ.get(DATABASE_URL_FILE_ENV))
 
 
 def storage_root() -> Path:

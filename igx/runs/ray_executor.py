@@ -12,16 +12,24 @@ interrupts a local worker (its SIGINT handler sets the stop flag, it checkpoints
 `interrupted`). Both happen on the display's next poll, not inside the signal handler, so neither
 re-enters the database driver or Ray's client mid-call. The driver waits for every task: a Ray
 job's tasks die with its driver.
+
+The registry URL may hold a password, and Ray shows a task's `runtime_env` on its dashboard and in
+its logs; so the URL is not in it. The driver writes it to a file only its user can read (0600),
+under the storage root every node already sees (the probe proves it), and a task's environment
+names only that file (`IGX_DATABASE_URL_FILE`); the file is removed when the command lets go of
+Ray. A local Ray started for the command does not inherit `IGX_DATABASE_URL` either.
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import logging
 import os
+import secrets
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,6 +39,8 @@ from igx.runs.executor import THREAD_VARIABLES
 
 INSTALL_RAY = "--executor ray needs Ray: pip install 'igx[ray]'"
 LOCAL_RAY = "local"  # ray.init's address for "start a Ray instance for this command"
+RAY_WORKER_NICENESS_ENV = "RAY_worker_niceness"
+URL_FILE_PREFIX = ".igx-registry-url-"
 
 
 def import_ray():
@@ -50,6 +60,10 @@ def run_batch(run_ids: list[str], threads: int) -> int:
     """
     from igx.runs import worker
 
+    if os.environ.get(paths.DATABASE_URL_FILE_ENV):
+        # the driver's file names this command's registry; a URL the Ray node inherited when it
+        # was started (and would take precedence) may be another registry's
+        os.environ.pop(paths.DATABASE_URL_ENV, None)
     handlers = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
     argv = ["--ids", ",".join(run_ids), "--batch-seeds", str(len(run_ids)), "--threads", str(threads)]
     try:
@@ -92,7 +106,29 @@ def alive_nodes(ray) -> list[dict]:
 
 
 def _to_stderr(message: str) -> None:
-    print(f"igx: {message}", file=sys.stderr)
+    print(f"igx: {paths.hide_passwords(message)}", file=sys.stderr)
+
+
+def write_url_file(root: Path, database_url: str) -> Path:
+    """`database_url` in a new file under `root` that only this user can read or write."""
+    path = root / f"{URL_FILE_PREFIX}{secrets.token_hex(8)}"
+    # created 0600 in one call (O_EXCL: never an existing file), so it is never readable by others
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
+        handle.write(database_url)
+    return path
+
+
+@contextlib.contextmanager
+def hidden_from_children(name: str) -> Iterator[None]:
+    """Keep environment variable `name` from the processes started inside (Ray's raylet and
+    workers, for a local Ray), putting it back afterwards."""
+    value = os.environ.pop(name, None)
+    try:
+        yield
+    finally:
+        if value is not None:
+            os.environ[name] = value
 
 
 @dataclass
@@ -111,6 +147,7 @@ class RayExecutor:
     owns_ray: bool = False  # this command started or connected Ray, so it disconnects
     ray: object = None
     registry: object = None
+    url_file: Path | None = None  # the registry URL for the tasks, removed on release
 
     def start(self, run_ids: list[str], database_url: str, home: Path) -> list:
         """Check the cluster and the storage, then submit one task per batch of `run_ids`."""
@@ -125,7 +162,8 @@ class RayExecutor:
             storage.probe_nodes(ray, root, nodes)
             self.registry = Registry(database_url)
             task = ray.remote(run_batch)
-            env = self.task_environment(database_url, home, root)
+            self.url_file = write_url_file(root, database_url)
+            env = self.task_environment(self.url_file, home, root)
             slots = max(1, int(sum(node["Resources"].get("CPU", 0) for node in nodes) // max(self.cpus_per_run, 1e-9)))
             size = max(1, min(self.batch_seeds, -(-len(run_ids) // slots)))  # every slot gets work
             for batch in batches_of(self.registry, run_ids, size, self.auto_batch):
@@ -138,10 +176,11 @@ class RayExecutor:
             raise
         return list(self.tasks)
 
-    def task_environment(self, database_url: str, home: Path, root: Path) -> dict[str, str]:
-        """What the worker learns from its environment, as with the local executor."""
+    def task_environment(self, url_file: Path, home: Path, root: Path) -> dict[str, str]:
+        """What the worker learns from its environment, as with the local executor, except the
+        registry URL: only the file holding it (Ray displays this environment)."""
         env = {name: str(self.threads_per_run) for name in THREAD_VARIABLES}
-        env.update({paths.DATABASE_URL_ENV: database_url, paths.HOME_ENV: str(home),
+        env.update({paths.DATABASE_URL_FILE_ENV: str(url_file), paths.HOME_ENV: str(home),
                     paths.STORAGE_ENV: str(root), "PYTHONUNBUFFERED": "1"})
         return env
 
@@ -174,7 +213,11 @@ class RayExecutor:
         quiet = dict(logging_level=logging.WARNING, log_to_driver=False)  # the display owns stderr
         try:
             if address == LOCAL_RAY:
-                ray.init(address=LOCAL_RAY, include_dashboard=False, **quiet)
+                # Ray starts its workers at nice 15: on a busy machine they would starve next to
+                # igx's local workers (import torch took 48 s instead of 3 with both cores loaded)
+                os.environ.setdefault(RAY_WORKER_NICENESS_ENV, "0")
+                with hidden_from_children(paths.DATABASE_URL_ENV):  # the tasks read the URL file
+                    ray.init(address=LOCAL_RAY, include_dashboard=False, **quiet)
             else:
                 ray.init(address=address, **quiet)
         except (ConnectionError, RuntimeError, ValueError) as exc:
@@ -223,7 +266,9 @@ class RayExecutor:
         with the error. Either way `igx resume` continues them."""
         reason = f"Ray task died ({type(exc).__name__})"
         statuses = {run_id: self.registry.get(run_id).status for run_id in batch}
-        lost = [run_id for run_id, status in statuses.items() if status == "running"]
+        # a running row whose process is gone may already *read* lost (its effective status):
+        # it is recorded all the same, with the reason
+        lost = [run_id for run_id, status in statuses.items() if status in ("running", "lost", "stalled")]
         for run_id in lost:
             self.registry.set_status(run_id, "lost", message=reason)
         if lost:
@@ -232,6 +277,9 @@ class RayExecutor:
             self.registry.set_status(run_id, "failed", error=f"{reason} before training: {exc}")
 
     def _release(self) -> None:
+        if self.url_file is not None:
+            self.url_file.unlink(missing_ok=True)
+            self.url_file = None
         if self.registry is not None:
             self.registry.close()
             self.registry = None

@@ -20,6 +20,11 @@ from pgserver import INSTALL_HINT, PostgresServer, server_binaries, server_user 
 # 127.0.0.1, so every byte between driver, GCS, raylet and workers stays on loopback. It must be set
 # before Ray is first imported, and subprocess drivers inherit it.
 RAY_LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+# Ray starts its workers at nice 15 (RAY_worker_niceness), so that its own daemons stay responsive
+# on a busy node. On a test machine whose cores another job keeps busy at nice 0, that leaves the
+# workers a few percent of a core: importing torch took 48 s instead of 3 and the sweeps ran past
+# every hang guard. The test cluster's workers compete at the same priority as everything else.
+RAY_WORKER_PRIORITY_ENV = {"RAY_worker_niceness": "0"}
 RAY_CPUS = 2  # this machine's size: two runs train at once, a third waits as a pending task
 
 
@@ -53,6 +58,7 @@ def ray_cluster():
     """A local Ray cluster bound to 127.0.0.1; this process is its first driver. Yields the
     address other drivers (`igx run --ray-address`, RAY_ADDRESS) attach to."""
     os.environ.update(RAY_LOOPBACK_ENV)
+    os.environ.update(RAY_WORKER_PRIORITY_ENV)  # read by the raylet this process starts
     ray = require("ray", "ray")
     from ray._private import ray_constants
 

@@ -166,13 +166,17 @@ def test_ctrl_c_on_the_driver_checkpoints_and_stops_the_cluster_runs(twin, ray_c
     code, err = finish(driver)
     assert code == 130, err
     runs = runs_by_seed(url)
-    interrupted = [r for r in runs.values() if r.status == "interrupted"]
-    assert len(interrupted) == 2 and [r.status for r in runs.values()].count("queued") == 1
-    for run in interrupted:
+    trained = [r for r in runs.values() if r.frames > 0]
+    assert len(trained) == 2 and all(r.status == "interrupted" for r in trained)
+    for run in trained:
         assert run.checkpoint_frames == run.frames < FRAMES and f"{run.frames:012d}" in run.checkpoint
+    # the third, whose task was still pending, never started: queued, or interrupted by the
+    # command's end (igx run marks the runs it never started so that `igx resume` finds them)
+    [pending] = [r for r in runs.values() if r.frames == 0]
+    assert pending.checkpoint is None and pending.attempts == 0 and pending.status in ("queued", "interrupted")
     again = igx(*sweep, "--executor", "local", "--jobs", "2")  # resumed by local workers
     assert again.exit_code == 0, again.output
-    assert again.output.count("was interrupted: resuming from its last checkpoint") == 2
+    assert again.output.count("was interrupted: resuming from its last checkpoint") == len(trained)
     for run in runs.values():
         assert_same_as_twin(twin, run.id, storage)
 
@@ -191,4 +195,5 @@ def test_storage_a_node_cannot_see_is_refused_before_training(ray_cluster, clust
     done = subprocess.run(command, env=environment, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done.stderr
     assert f"storage {storage} is not shared with Ray node" in done.stderr and "cannot read" in done.stderr
-    assert [run.status for run in runs_by_seed(os.environ["IGX_DATABASE_URL"]).values()] == ["queued"]
+    never_trained = list(runs_by_seed(os.environ["IGX_DATABASE_URL"]).values())
+    assert [(run.frames, run.checkpoint, run.attempts) for run in never_trained] == [(0, None, 0)]
