@@ -1,4 +1,9 @@
-"""The live display of a sweep: one Rich table on stderr, a row per run, until every worker exits."""
+"""The live display of a sweep: one Rich table on stderr, a row per run, until every worker of the
+command has exited and no run of it is still running under another command's worker.
+
+Registry strings (names, statuses) are escaped before they go into Rich cells: a `[` in them is
+text, not markup.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 from rich.live import Live
+from rich.markup import escape
 from rich.table import Table
 
 from igx.cli import output
@@ -45,44 +51,82 @@ class Progress:
             rate = self.rates.setdefault(run.id, Rate())
             rate.observe(run.frames, run.status)
             eta = (run.frames_total - run.frames) / rate.value if rate.value else None
-            table.add_row(run.id, run.name, styled(run.status), output.fmt_frames(run.frames, run.frames_total),
+            table.add_row(escape(run.id), escape(run.name), styled(run.status),
+                          output.fmt_frames(run.frames, run.frames_total),
                           f"{rate.value:,.0f}" if rate.value else "-", output.fmt_return(run.last_eval_return),
                           output.fmt_duration(eta) if run.status == "running" else "-")
         return table
 
 
-STYLES = {"finished": "green", "failed": "red", "lost": "red", "interrupted": "yellow", "running": "cyan"}
+STYLES = {"finished": "green", "failed": "red", "lost": "red", "interrupted": "yellow", "running": "cyan",
+          "stalled": "magenta"}
 
 
 def styled(status: str) -> str:
+    """The status as Rich markup: its colour around its escaped text."""
     style = STYLES.get(status)
-    return f"[{style}]{status}[/{style}]" if style else status
+    text = escape(status)
+    return f"[{style}]{text}[/{style}]" if style else text
 
 
 def fetch(registry, run_ids: list[str]):
     return [registry.get(rid) for rid in run_ids]
 
 
-def watch(registry, executor, run_ids: list[str]) -> int | None:
-    """Show progress until the workers exit; returns the signal number that stopped us, if any."""
-    received: list[int] = []
+class StopSignals:
+    """SIGINT/SIGTERM, caught from before a command queues anything until it ends: a signal is
+    recorded and passed to the command's workers (they checkpoint, mark their runs interrupted and
+    exit), and the command then ends with 128 + its number, never with runs of its own left queued."""
 
-    def on_signal(signum, _frame):
-        received.append(signum)
-        executor.forward(signum)  # workers checkpoint, mark themselves interrupted and exit
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    progress = Progress(run_ids)
-    try:
-        with Live(progress.table(fetch(registry, run_ids)), console=output.stderr,
-                  refresh_per_second=4, transient=False) as live:
-            while executor.running():
-                time.sleep(REFRESH_SECONDS)
-                live.update(progress.table(fetch(registry, run_ids)))
-            executor.wait()
-            live.update(progress.table(fetch(registry, run_ids)))
-        output.stderr.print()
-    finally:
-        for signum, handler in previous.items():
+    def __init__(self) -> None:
+        self.received: list[int] = []
+        self.executor = None
+        self.previous: dict = {}
+
+    def __enter__(self) -> "StopSignals":
+        self.previous = {s: signal.signal(s, self.on_signal) for s in self.SIGNALS}
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        for signum, handler in self.previous.items():
             signal.signal(signum, handler)
-    return received[0] if received else None
+
+    def on_signal(self, signum, _frame) -> None:
+        self.received.append(signum)
+        if self.executor is not None:
+            self.executor.forward(signum)
+
+    def attach(self, executor) -> None:
+        """Pass signals to `executor` from now on, and the one already received, if any; installs
+        the handlers again, since starting Ray may have replaced them."""
+        for signum in self.SIGNALS:
+            signal.signal(signum, self.on_signal)
+        self.executor = executor
+        if self.received:
+            executor.forward(self.received[0])
+
+
+def waiting_for_others(runs) -> bool:
+    """Once this command's workers have exited, a run still `running` (effective status: its
+    worker is alive and moving) is another command's: wait for it. Lost and stalled ones end the wait."""
+    return any(run.status == "running" for run in runs)
+
+
+def watch(registry, executor, run_ids: list[str], stop: StopSignals) -> None:
+    """Show progress until the workers exit and no run of `run_ids` is held by another command's
+    live worker. A signal (see `stop`) ends the wait for those at once: their runs are not ours."""
+    progress = Progress(run_ids)
+    with Live(progress.table(fetch(registry, run_ids)), console=output.stderr,
+              refresh_per_second=4, transient=False) as live:
+        while True:
+            ours = executor.running()
+            runs = fetch(registry, run_ids)  # read after `running()`: an exited worker's last writes
+            live.update(progress.table(runs))
+            if not ours and (stop.received or not waiting_for_others(runs)):
+                break
+            time.sleep(REFRESH_SECONDS)
+        executor.wait()
+        live.update(progress.table(fetch(registry, run_ids)))
+    output.stderr.print()

@@ -1,9 +1,17 @@
-"""`igx run` and `igx resume`: enqueue runs in the registry, start workers, watch them finish."""
+"""`igx run` and `igx resume`: enqueue runs in the registry, start workers, watch them finish.
+
+A command answers for every run it was asked for: those its own workers train, and those a live
+worker of another igx command already holds (the same `igx run` typed twice), which it waits for.
+It exits 0 only when all of them finished (`exit_code_for`). Every option is checked before
+anything is queued, and a command never ends with one of its runs still `queued`: what it did not
+start is cancelled (`interrupted`), so a plain `igx resume` picks it up.
+"""
 
 from __future__ import annotations
 
 import os
 import signal
+import tempfile
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -13,6 +21,7 @@ import typer
 
 from igx.cli import output
 from igx.errors import ConfigError
+from igx.runs.records import RESUMABLE_STATUSES
 
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
@@ -25,7 +34,7 @@ def open_registry():
     from igx.runs import paths
     from igx.runs.registry import Registry
 
-    if not os.environ.get(paths.DATABASE_URL_ENV):
+    if not paths.url_is_explicit():
         paths.ensure_home()
     return Registry()
 
@@ -56,22 +65,41 @@ def warn_without_bf16_units() -> None:
                       "emulated, and is slower than fp32 here")
 
 
-def plan_seeds(registry, runs) -> tuple[list[str], list[str]]:
-    """(ids to train now, lines to report): finished runs are skipped, ended ones resumed."""
-    to_train, report = [], []
-    requeue = [r.id for r in runs if r.status in ("interrupted", "failed", "lost")]
-    requeued = {r.id for r in registry.requeue(requeue)} if requeue else set()
+def plan_seeds(registry, runs, *, take_stalled: bool = False) -> tuple[list[str], list[str], list[str]]:
+    """(ids to train now, the other ids asked for, lines to report). Finished runs are skipped,
+    ended ones (and stalled ones with `take_stalled`) resumed; a run a live worker of another
+    command holds is waited for, a stalled one reported (the caller counts both in its outcome)."""
+    wanted = (*RESUMABLE_STATUSES, "stalled") if take_stalled else RESUMABLE_STATUSES
+    requeue = [r.id for r in runs if r.status in wanted]
+    requeued = {r.id for r in registry.requeue(requeue, stalled=take_stalled)} if requeue else set()
+    to_train, others, report = [], [], []
     for run in runs:
-        if run.status == "finished":
-            report.append(f"{run.name} ({run.id}) already finished: skipped")
-        elif run.id in requeued:
-            report.append(f"{run.name} ({run.id}) was {run.status}: resuming from its last checkpoint")
+        if run.id in requeued:
+            taken = f"taken over from its stuck worker ({worker_of(run)}), " if run.status == "stalled" else ""
+            how = "resuming from its last checkpoint" if run.checkpoint else "starting it (it has no checkpoint)"
+            report.append(f"{run.name} ({run.id}) was {run.status}: {taken}{how}")
             to_train.append(run.id)
-        elif run.status == "running":
-            report.append(f"{run.name} ({run.id}) is running on {run.host} (pid {run.pid}): left alone")
         elif run.status == "queued":
             to_train.append(run.id)
-    return to_train, report
+        else:
+            others.append(run.id)
+            if run.status == "finished":
+                report.append(f"{run.name} ({run.id}) already finished: skipped")
+            elif run.status == "running":
+                report.append(f"{run.name} ({run.id}) is being trained by another igx command ({worker_of(run)}):"
+                              " waiting for it")
+            elif run.status == "stalled":
+                report.append(f"{run.name} ({run.id}) is stalled: left alone")  # the outcome says more
+    return to_train, others, report
+
+
+def worker_of(run) -> str:
+    return f"{run.host} pid {run.pid}"
+
+
+def stalled_line(run) -> str:
+    return (f"{run.name} ({run.id}) is stalled: its worker ({worker_of(run)}) is alive but its progress has"
+            f" not moved for {output.age(run.progress_at)}; `igx resume --stalled {run.id}` takes it over")
 
 
 # -- where workers run and where their files go (issue #8): --executor, --storage ------------------
@@ -143,64 +171,160 @@ def batch_size(batch_seeds: int | None, runs: int, jobs: int, placement: Placeme
     return max(1, min(size, -(-runs // jobs)))
 
 
+# -- checks made before anything is queued (a refused command must leave the registry as it was) --
+
+MAX_SEEDS = 10_000  # more is a typo: --seeds 10**12 would try to queue a trillion rows
+MAX_JOBS = 1_024  # worker processes (and torch threads each) on one machine: more is a typo too
+MAX_THREADS = 1_024
+
+
+def check_counts(seeds: int, jobs: int | None, batch_seeds: int | None, threads: int) -> None:
+    check_range("--seeds", seeds, 1, MAX_SEEDS)
+    for flag, value, high in (("--jobs", jobs, MAX_JOBS), ("--batch-seeds", batch_seeds, MAX_SEEDS)):
+        if value is not None:
+            check_range(flag, value, 1, high)
+    check_range("--threads-per-run", threads, 1, MAX_THREADS)
+
+
+def check_range(flag: str, value: int, low: int, high: int) -> None:
+    if value < low:
+        raise ConfigError(f"{flag} must be at least {low} (valid: {low}..{high}), got {value}")
+    if value > high:
+        raise ConfigError(f"{flag} must be at most {high} (valid: {low}..{high}), got {value}")
+
+
+def check_storage(option: Path | None) -> Path:
+    """The command's storage root, created and proven writable by writing a file there: a root
+    that cannot take a checkpoint fails every run, so it is refused before any is queued."""
+    from igx.runs import paths, storage
+
+    if option is not None:
+        setting = "--storage"
+    elif os.environ.get(paths.STORAGE_ENV):
+        setting = paths.STORAGE_ENV
+    else:
+        paths.ensure_home()  # the default root lives in IGX_HOME: an unusable one is named as such
+        setting = f"the runs directory of {paths.HOME_ENV}"
+    root = paths.ensure_dir(storage.resolve(option), what=setting)
+    try:
+        with tempfile.TemporaryFile(dir=root, prefix=".igx-write-probe-"):
+            pass
+    except OSError as exc:  # os.access lets root past permission bits: only a write tells
+        raise ConfigError(f"{setting} {root} is not writable: {exc.strerror or exc}") from exc
+    return root
+
+
+def check_reachable(registry, runs, root: Path, statuses=("queued", *RESUMABLE_STATUSES)) -> None:
+    """The checkpoints of the runs about to be (re)trained are under `root` (see storage.py)."""
+    from igx.runs import storage
+
+    storage.check_checkpoints_reachable(registry, [r.id for r in runs if r.status in statuses], root)
+
+
+# -- running what was planned, and the command's outcome -------------------------------------------
+
+class NoWorkers:
+    """The executor of a command that only waits for runs other commands' workers hold."""
+
+    def start(self, *_args) -> list:
+        return []
+
+    def running(self) -> bool:
+        return False
+
+    def forward(self, signum: int) -> None:
+        pass
+
+    def wait(self, timeout: float | None = None) -> list:
+        return []
+
+
 def execute(registry, run_ids: list[str], jobs: int, batch_seeds: int | None, threads: int,
-            placement: Placement = Placement()) -> int:
-    """Start workers for `run_ids`, show the live display, return the command's exit code.
-    `batch_seeds` None: igx's default batch (ViZDoom: one seed a worker)."""
+            placement: Placement = Placement(), *, others: list[str] = (), stop=None) -> int:
+    """Start workers for `run_ids`, show them with `others` (the command's runs it does not train:
+    skipped, or held by another command, which it waits for), return the command's exit code.
+    `batch_seeds` None: igx's default batch (ViZDoom: one seed a worker). `stop`: the command's
+    `StopSignals`, caught since before it queued anything."""
+    from igx.cli.live import StopSignals
+
+    if stop is None:
+        with StopSignals() as stop:
+            return execute(registry, run_ids, jobs, batch_seeds, threads, placement, others=others, stop=stop)
+    asked = list(dict.fromkeys([*run_ids, *others]))
+    try:
+        if not stop.received and (run_ids or any(registry.get(rid).status == "running" for rid in others)):
+            start_and_watch(registry, run_ids, asked, jobs, batch_seeds, threads, placement, stop)
+    finally:
+        never_started = cancel_unstarted(registry, run_ids)
+        registry.mark_lost()  # workers that died: lost now, not when someone next looks
+    if stop.received:
+        return EXIT_CODES.get(stop.received[0], 130)
+    return exit_code_for(registry, asked, never_started)
+
+
+def start_and_watch(registry, run_ids, asked, jobs, batch_seeds, threads, placement, stop) -> None:
     from igx.cli.live import watch
     from igx.runs import paths, storage
 
-    if not run_ids:
-        return exit_code_for(registry, [])
-    auto_batch = batch_seeds is None
-    batch_seeds = batch_size(batch_seeds, len(run_ids), jobs, placement)
-    root = storage.resolve(placement.storage)
-    storage.check_checkpoints_reachable(registry, run_ids, root)
-    with storage.storage_for_command(root):  # workers inherit it as IGX_STORAGE
+    if run_ids:
+        auto_batch = batch_seeds is None
+        batch_seeds = batch_size(batch_seeds, len(run_ids), jobs, placement)
         executor = make_executor(placement, jobs, batch_seeds, threads, auto_batch)
-        executor.start(run_ids, registry.url, paths.igx_home())
-        stopped_by = watch(registry, executor, run_ids)
-    mark_orphans(registry, run_ids)
-    if stopped_by is not None:
-        return EXIT_CODES.get(stopped_by, 130)
-    others = set(left_to_other_commands(registry, run_ids))
-    return exit_code_for(registry, [rid for rid in run_ids if rid not in others])
+    else:
+        executor = NoWorkers()
+    with storage.storage_for_command(storage.resolve(placement.storage)):  # workers inherit it as IGX_STORAGE
+        stop.attach(executor)  # a signal during the start reaches the workers started so far
+        try:
+            executor.start(run_ids, registry.url, paths.igx_home())
+        except BaseException:
+            executor.forward(signal.SIGTERM)  # workers started before the failure checkpoint and stop
+            raise
+        stop.attach(executor)  # ... and those started after it; Ray's start may replace our handlers
+        watch(registry, executor, asked, stop)
 
 
-def left_to_other_commands(registry, run_ids: list[str]) -> list[str]:
-    """Runs still `running` once every worker of this command has exited (and orphans are marked)
-    were claimed first by another command's workers (the same `igx run` started twice): that
-    command trains and reports them, so they are no failure of this one."""
-    others = [run for run in (registry.get(rid) for rid in run_ids) if run.status == "running"]
-    for run in others:
-        output.notice(f"{run.name} ({run.id}) is being trained by another igx command"
-                      f" ({run.host} pid {run.pid}): left to it")
-    return [run.id for run in others]
+def cancel_unstarted(registry, run_ids: list[str]) -> list[str]:
+    """This command's runs still queued at its end (a signal, a worker that could not start, a Ray
+    task cancelled before it claimed) become interrupted, so that `igx resume` finds them."""
+    if not run_ids:
+        return []
+    cancelled = registry.cancel_queued(run_ids)
+    if cancelled:
+        shown = ", ".join(cancelled[:10]) + (", ..." if len(cancelled) > 10 else "")
+        output.notice(f"{len(cancelled)} run(s) this command never started are now interrupted ({shown}):"
+                      " `igx resume` starts them")
+    return cancelled
 
 
-def mark_orphans(registry, run_ids: list[str]) -> None:
-    """Runs still `running` after every worker of this command exited, whose process is gone
-    (killed, crashed hard), are lost now rather than after the 60 s heartbeat rule."""
-    from igx.runs.liveness import process_alive
-
-    for run in (registry.get(rid) for rid in run_ids):
-        if run.status == "running" and process_alive(run.host, run.pid, run.pid_start_time) is False:
-            registry.set_status(run.id, "lost", message=f"worker pid {run.pid} exited without finishing")
-
-
-def exit_code_for(registry, run_ids: list[str]) -> int:
+def exit_code_for(registry, run_ids: list[str], never_started: list[str] = ()) -> int:
+    """0 when every run asked for finished; 1 when one failed, was lost, is stalled, never started
+    or is somehow still queued or running; else 130 when one was interrupted. Each problem gets
+    one line saying how to continue."""
     runs = [registry.get(rid) for rid in run_ids]
     for run in runs:
-        if run.status == "failed":
-            output.error(f"{run.name} ({run.id}) failed: {last_line(run.error)}; see `igx show {run.id}`")
-    for run in runs:
-        if run.status == "lost":
-            output.error(f"{run.name} ({run.id}) was lost: its worker died; `igx resume {run.id}` continues it")
-    if any(r.status in ("failed", "lost", "queued", "running") for r in runs):
+        report_outcome(run)
+    if never_started:
+        from igx.runs import paths
+
+        output.error(f"{len(never_started)} run(s) never started: this command's workers exited first"
+                     f" (their logs: {paths.igx_home() / 'workers'})")
+    if never_started or any(r.status in ("failed", "lost", "stalled", "queued", "running") for r in runs):
         return 1
     if any(r.status == "interrupted" for r in runs):
         return 130
     return 0
+
+
+def report_outcome(run) -> None:
+    if run.status == "failed":
+        output.error(f"{run.name} ({run.id}) failed: {last_line(run.error)}; see `igx show {run.id}`")
+    elif run.status == "lost":
+        output.error(f"{run.name} ({run.id}) was lost: its worker died; `igx resume {run.id}` continues it")
+    elif run.status == "stalled":
+        output.error(stalled_line(run))
+    elif run.status in ("queued", "running"):
+        output.error(f"{run.name} ({run.id}) is still {run.status} ({worker_of(run) if run.host else 'no worker'})"
+                     f" but this command stopped waiting: `igx show {run.id}`")
 
 
 def last_line(text: str | None) -> str:
@@ -208,16 +332,7 @@ def last_line(text: str | None) -> str:
     return lines[-1].strip() if lines else "unknown error"
 
 
-def check_counts(seeds: int, jobs: int | None, batch_seeds: int | None, threads: int) -> None:
-    if seeds < 1:
-        raise ConfigError(f"--seeds must be at least 1, got {seeds}")
-    if jobs is not None and jobs < 1:
-        raise ConfigError(f"--jobs must be at least 1, got {jobs}")
-    if batch_seeds is not None and batch_seeds < 1:
-        raise ConfigError(f"--batch-seeds must be at least 1, got {batch_seeds}")
-    if threads < 1:
-        raise ConfigError(f"--threads-per-run must be at least 1, got {threads}")
-
+# -- the commands ------------------------------------------------------------------------------
 
 def run_command(
     algo: Optional[str] = typer.Option(None, "--algo", "-a", help="Algorithm id or alias (see `igx algos`)."),
@@ -225,7 +340,7 @@ def run_command(
     figure: Optional[int] = typer.Option(None, "--figure", help="Queue the paper's Figure-2 grid (every panel x the 9 algorithms); --algo/--env narrow it."),
     minigrid: bool = typer.Option(False, "--minigrid", help="With --figure 2: only the eight Minigrid panels."),
     vizdoom: bool = typer.Option(False, "--vizdoom", help="With --figure 2: only the two ViZDoom panels."),
-    seeds: int = typer.Option(1, "--seeds", "-n", help="Number of seeds: runs seeds 0..N-1; more seeds later add the missing ones."),
+    seeds: int = typer.Option(1, "--seeds", "-n", help=f"Number of seeds (1..{MAX_SEEDS}): runs seeds 0..N-1; more seeds later add the missing ones."),
     frames: Optional[int] = typer.Option(None, "--frames", help="Training frames per run (default 2^20), rounded up to whole updates."),
     eval_every: Optional[int] = typer.Option(None, "--eval-every", help="Evaluate every N frames (default 8192)."),
     eval_episodes: Optional[int] = typer.Option(None, "--eval-episodes", help="Episodes per evaluation (default 512)."),
@@ -243,7 +358,14 @@ def run_command(
     gpus_per_run: Optional[float] = GPUS_PER_RUN_OPTION,
     storage: Optional[Path] = STORAGE_OPTION,
 ) -> None:
-    """Train ALGO on ENV for N seeds (or the Figure-2 grid); re-running the same command resumes or skips what exists."""
+    """Train ALGO on ENV for N seeds (or the Figure-2 grid); re-running the same command resumes or skips what exists.
+
+    Runs of the sweep that another igx command is training are waited for, and count in the exit
+    code: 0 only when every run of the sweep finished. A stalled run (see `igx resume --help`) is
+    reported and left alone. Ctrl-C checkpoints this command's runs; those it never started are
+    marked interrupted, and `igx resume` (or the same `igx run`) continues all of them.
+    """
+    from igx.cli.live import StopSignals
     from igx.cli.sweep import targets_for
 
     check_counts(seeds, jobs, batch_seeds, threads_per_run)
@@ -251,11 +373,19 @@ def run_command(
     targets = targets_for(algo, env, figure, minigrid, vizdoom)
     overrides = build_overrides(frames, eval_every, eval_episodes, sets, precision)
     resolved = [(target, resolve_target(target, overrides)) for target in targets]  # all checked before any write
-    registry = open_registry()
-    to_train: list[str] = []
-    for target, config in resolved:
-        to_train += enqueue(registry, target, config, seeds)
-    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run, placement))
+    root = check_storage(placement.storage)
+    with StopSignals() as stop:
+        registry = open_registry()
+        for _, config in resolved:
+            check_reachable(registry, registry.group_runs(config.group), root)
+        to_train: list[str] = []
+        others: list[str] = []
+        for target, config in resolved:
+            train, rest = enqueue(registry, target, config, seeds)
+            to_train, others = to_train + train, others + rest
+        code = execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run, placement,
+                       others=others, stop=stop)
+    raise typer.Exit(code)
 
 
 def resolve_target(target, overrides: dict):
@@ -267,8 +397,9 @@ def resolve_target(target, overrides: dict):
     return resolved
 
 
-def enqueue(registry, target, resolved, seeds: int) -> list[str]:
-    """Add the group's seeds 0..seeds-1 (existing ones are kept) and say what happens to each."""
+def enqueue(registry, target, resolved, seeds: int) -> tuple[list[str], list[str]]:
+    """Add the group's seeds 0..seeds-1 (existing ones are kept) and say what happens to each:
+    (ids to train, the group's other ids)."""
     from igx.runs.records import NewRun
 
     new = [NewRun(group=resolved.group, algo=target.algo, env=target.env, seed=s,
@@ -277,14 +408,21 @@ def enqueue(registry, target, resolved, seeds: int) -> list[str]:
     runs = registry.add_runs(new)
     output.notice(f"group {resolved.group}: {target.env} x {target.algo}, seeds 0..{seeds - 1}, "
                   f"{resolved.config['frames']} frames each")
-    to_train, report = plan_seeds(registry, runs)
+    to_train, others, report = plan_seeds(registry, runs)
     for line in report:
         output.notice(line)
-    return to_train
+    return to_train, others
+
+
+STALLED_HELP = ("Also take over stalled runs: running, with a live worker whose progress has not moved for"
+                " 10 minutes or 10x the longest step the run took, whichever is longer ($IGX_STALLED_AFTER"
+                " seconds replaces the limit). Their old worker's claim is revoked: if it ever wakes it"
+                " stops by itself, and the run resumes here from its last checkpoint.")
 
 
 def resume_command(
-    ids: Optional[list[str]] = typer.Argument(None, help="Run ids (or unique prefixes); default: every interrupted, failed or lost run."),
+    ids: Optional[list[str]] = typer.Argument(None, help="Run ids (or unique prefixes); default: every interrupted, failed, lost and queued run."),
+    stalled: bool = typer.Option(False, "--stalled", help=STALLED_HELP),
     jobs: Optional[int] = JOBS_OPTION,
     batch_seeds: Optional[int] = BATCH_SEEDS_OPTION,
     threads_per_run: int = THREADS_OPTION,
@@ -294,21 +432,62 @@ def resume_command(
     gpus_per_run: Optional[float] = GPUS_PER_RUN_OPTION,
     storage: Optional[Path] = STORAGE_OPTION,
 ) -> None:
-    """Resume runs from their last checkpoint (all interrupted, failed and lost runs by default)."""
+    """Resume runs from their last checkpoint (all interrupted, failed, lost and queued runs by default).
+
+    With no ids it also starts every queued run: a command that ends cancels the runs it never
+    started, so a queued run was left by a command that was killed, or is about to be claimed by
+    a live one; claims are atomic, so either way it trains once. Stalled runs (a live worker whose
+    progress has not moved for a long time: see --stalled) are left alone, with a notice, unless
+    --stalled. A run another command's live worker holds is waited for.
+    """
+    from igx.cli.live import StopSignals
+
     check_counts(1, jobs, batch_seeds, threads_per_run)
     placement = Placement(executor, ray_address, cpus_per_run, gpus_per_run, storage)
-    registry = open_registry()
-    registry.mark_lost()
-    if ids:
-        runs = [registry.get(rid) for rid in registry.resolve_ids(list(ids))]
-    else:
-        runs = [r for r in registry.list_runs(limit=None) if r.status in ("interrupted", "failed", "lost")]
+    root = check_storage(placement.storage)
+    with StopSignals() as stop:
+        registry = open_registry()
+        registry.mark_lost()
+        runs = runs_to_resume(registry, ids, stalled)
         if not runs:
-            output.notice("nothing to resume: no interrupted, failed or lost runs")
             raise typer.Exit(0)
+        check_reachable(registry, runs, root, ("queued", *RESUMABLE_STATUSES, *(("stalled",) if stalled else ())))
+        to_train, others, report = plan_seeds(registry, runs, take_stalled=stalled)
+        for line in report:
+            output.notice(line)
+        code = execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run, placement,
+                       others=others, stop=stop)
+    raise typer.Exit(code)
+
+
+def runs_to_resume(registry, ids: list[str] | None, stalled: bool) -> list:
+    """The runs named, or by default every interrupted, failed, lost and queued run (and the
+    stalled ones with --stalled); says what a default choice took and what it left."""
+    if ids:
+        return [registry.get(rid) for rid in registry.resolve_ids(list(ids))]
+    wanted = {*RESUMABLE_STATUSES, "queued", *(("stalled",) if stalled else ())}
+    found = registry.list_runs(status=sorted(wanted | {"stalled"}), limit=None)
+    runs = [r for r in found if r.status in wanted]
     queued = [r for r in runs if r.status == "queued"]
-    to_train, report = plan_seeds(registry, runs)
-    for line in report:
-        output.notice(line)
-    to_train = sorted(set(to_train) | {r.id for r in queued})
-    raise typer.Exit(execute(registry, to_train, jobs or default_jobs(), batch_seeds, threads_per_run, placement))
+    if queued:
+        output.notice(f"{len(queued)} queued runs: started here (no record says which command queued them;"
+                      " one a live command is about to start trains once, whoever claims it first)")
+    left = [r for r in found if r.status not in wanted]
+    if left:
+        output.notice(f"{len(left)} stalled run(s) left alone ({', '.join(r.id for r in left)}): their workers"
+                      " are alive but their progress has not moved; `igx resume --stalled` takes them over")
+    if not runs:
+        output.notice("nothing to resume: no interrupted, failed, lost or queued runs")
+    return runs
+
+
+def help_paragraphs(text: str) -> str:
+    """A docstring as Typer's Rich help shows it well: each paragraph one line (it keeps single
+    line breaks, which wrap mid-sentence at the terminal's width)."""
+    import inspect
+
+    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(text).split("\n\n"))
+
+
+run_command.__doc__ = help_paragraphs(run_command.__doc__)
+resume_command.__doc__ = help_paragraphs(resume_command.__doc__)
