@@ -12,7 +12,7 @@ from exact_resume import wait_for
 from faults.harness import CLI_RUN, differences_from_twin, run_igx, start_igx
 from igx.runs.registry import Registry
 
-pytestmark = [pytest.mark.faults, pytest.mark.timeout(900)]
+pytestmark = [pytest.mark.slow, pytest.mark.faults, pytest.mark.timeout(900)]  # `pytest -m faults`
 
 THREE_SEEDS = (*CLI_RUN, "--seeds", "3", "--batch-seeds", "3")
 

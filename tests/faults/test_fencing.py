@@ -55,6 +55,7 @@ def test_a_paused_worker_whose_run_was_taken_over_writes_nothing(tmp_path, twin,
     assert found == []
 
 
+@pytest.mark.slow  # `pytest -m faults`; tests/runs/test_registry_liveness.py holds the rule in the default suite
 def test_a_worker_killed_on_this_machine_is_lost_at_once(tmp_path, twin, fault_table):
     """SIGKILL the whole `igx run` (command and workers) and type it again: the run is resumed at
     once, not "left alone" as running for a minute, and ends identical to the twin."""

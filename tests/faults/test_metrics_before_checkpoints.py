@@ -12,7 +12,7 @@ from exact_resume import declare_lost_and_requeue, start_worker
 from faults.harness import differences_from_twin, leftovers, start_faulty_worker, train_twin
 from igx.runs.sink import FLUSH_SECONDS_ENV
 
-pytestmark = [pytest.mark.faults, pytest.mark.timeout(900)]
+pytestmark = [pytest.mark.slow, pytest.mark.faults, pytest.mark.timeout(900)]  # `pytest -m faults`
 
 # The default evaluation schedule: 8192 frames; fewer episodes to keep it quick (not the schedule).
 DEFAULT_SCHEDULE = {"frames": 49152, "eval_every": 8192, "eval_episodes": 32}
