@@ -210,6 +210,7 @@ def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: in
                     auto_batch: bool = False) -> int:
     """Claim batches until none is left (or a stop); a failing batch is recorded and we go on."""
     from igx.agents.config import default_batch_for_env
+    from igx.errors import RegistryError
 
     exit_code = EXIT_OK
     limit_for_env = default_batch_for_env if auto_batch else None
@@ -224,6 +225,8 @@ def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: in
             logging.getLogger("igx.worker").error("batch %s failed: %s", ",".join(r.id for r in runs),
                                                   last_line(failure_text(exc)))
             exit_code = EXIT_FAILED
+            if isinstance(exc, RegistryError):  # the registry takes no writes (a full disk): claim no more
+                break
     return exit_code
 
 
