@@ -22,21 +22,10 @@ from pathlib import Path
 
 import pytest
 
+from faults.disk_full import fill  # zeros until the file system says it is full
+
 TMPFS_SIZE = "2m"
 RUN = ("run", "--algo", "ppo", "--env", "example_1", "--frames", "2048", "--set", "eval_episodes=16")
-
-
-def fill(directory: Path) -> Path:
-    """Write zeros until the file system is full, in megabytes then in pages (unbuffered)."""
-    filler = directory / "filler"
-    with open(filler, "wb", buffering=0) as handle:
-        for size in (1 << 20, 4096):
-            try:
-                while True:
-                    handle.write(b"\0" * size)
-            except OSError:
-                pass
-    return filler
 
 
 def scenario(workdir: Path) -> dict:
