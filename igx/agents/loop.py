@@ -102,26 +102,35 @@ def after_update(member: Member, values: dict[str, float]) -> None:
 
 
 def train_cohort(members: list[Member], should_stop: Callable[[], bool],
-                 look: Callable[[], Requests] = Requests) -> dict[str, str]:
+                 look: Callable[[], Requests] = Requests,
+                 ended: Callable[[Member, str], None] = lambda member, outcome: None) -> dict[str, str]:
     """Train every member to its frame budget; each member's outcome by key: finished,
     interrupted (a stop of the whole worker, or of that member, after its checkpoint) or gone
     (its claim was taken away: nothing more is written or saved for it).
 
     Requests are looked at between updates, so one member can leave the batch while the others
     train on; their results do not change (a seed's results do not depend on its batch-mates).
+    `ended(member, outcome)` is told the moment a member leaves, not when the batch ends.
     """
     outcomes: dict[str, str] = {}
+
+    def leave(member: Member, outcome: str) -> None:
+        outcomes[member.key] = outcome
+        ended(member, outcome)
+
     for member in members:
         restore(member)
     while True:
         asked = look()
         stop_all = should_stop()
         for member in [m for m in members if m.key not in outcomes]:
-            outcomes.update(leaving(member, asked, stop_all))
+            for outcome in leaving(member, asked, stop_all).values():
+                leave(member, outcome)
         pending = [m for m in members if m.key not in outcomes]
         if not pending:
             return outcomes
-        outcomes.update({member.key: GONE for member in step_together(pending)})
+        for member in step_together(pending):
+            leave(member, GONE)
 
 
 def leaving(member: Member, asked: Requests, stop_all: bool) -> dict[str, str]:

@@ -70,7 +70,16 @@ def styled(status: str) -> str:
 
 
 def fetch(registry, run_ids: list[str]):
-    return [registry.get(rid) for rid in run_ids]
+    """The runs that still exist: one deleted while the command runs (`igx rm --force`) drops out."""
+    from igx.errors import UnknownRun
+
+    found = []
+    for run_id in run_ids:
+        try:
+            found.append(registry.get(run_id))
+        except UnknownRun:
+            pass
+    return found
 
 
 class StopSignals:

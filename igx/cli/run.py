@@ -20,6 +20,7 @@ from typing import Optional
 import typer
 
 from igx.cli import output
+from igx.cli.live import fetch
 from igx.errors import ConfigError
 from igx.runs.records import RESUMABLE_STATUSES
 
@@ -252,7 +253,7 @@ def execute(registry, run_ids: list[str], jobs: int, batch_seeds: int | None, th
             return execute(registry, run_ids, jobs, batch_seeds, threads, placement, others=others, stop=stop)
     asked = list(dict.fromkeys([*run_ids, *others]))
     try:
-        if not stop.received and (run_ids or any(registry.get(rid).status == "running" for rid in others)):
+        if not stop.received and (run_ids or any(run.status == "running" for run in fetch(registry, others))):
             start_and_watch(registry, run_ids, asked, jobs, batch_seeds, threads, placement, stop)
     finally:
         never_started = cancel_unstarted(registry, run_ids)
@@ -300,7 +301,10 @@ def exit_code_for(registry, run_ids: list[str], never_started: list[str] = ()) -
     """0 when every run asked for finished; 1 when one failed, was lost, is stalled, never started
     or is somehow still queued or running; else 130 when one was interrupted. Each problem gets
     one line saying how to continue."""
-    runs = [registry.get(rid) for rid in run_ids]
+    runs = fetch(registry, run_ids)
+    deleted = len(run_ids) - len(runs)
+    if deleted:
+        output.notice(f"{deleted} run(s) of this command were deleted while it ran (igx rm): not counted")
     for run in runs:
         report_outcome(run)
     if never_started:

@@ -40,6 +40,11 @@ class ClaimedRegistry:
     def set_status(self, run_id: str, status: str, *, error: str | None = None, message: str | None = None) -> Run:
         return self.registry.set_status(run_id, status, error=error, message=message, claim=self.tokens[run_id])
 
+    def release(self, run_id: str) -> None:
+        """This worker is done with the run (it ended or left the batch): no more heartbeats.
+        A new dict, not a change in place: the heartbeat thread may be reading the old one."""
+        self.tokens = {rid: token for rid, token in self.tokens.items() if rid != run_id}
+
     def heartbeat(self, progress):
         return self.registry.heartbeat(self.tokens, progress)
 

@@ -107,7 +107,7 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> int:
     Every write goes through the batch's claims (`ClaimedRegistry`): a run whose claim is gone
     (requeued, taken over, deleted) leaves the batch at the next update boundary, and nothing more
     is written or saved for it, while its batch-mates train on."""
-    from igx.agents.loop import GONE, Member, Requests, train_cohort
+    from igx.agents.loop import Member, Requests, train_cohort
     from igx.agents.trainer import Trainer
     from igx.runs.checkpoints import RegistryCheckpointer
     from igx.runs.claims import ClaimedRegistry
@@ -130,34 +130,35 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> int:
         asked = claims.stop_requests()
         return Requests(stop=frozenset(asked.stop), gone=frozenset(asked.gone | beat.gone))
 
+    def ended(member, outcome: str) -> None:  # recorded at once: `igx ls` shows a stopped seed stopped
+        end_run(claims, member, outcome, logs[member.key])
+        claims.release(member.key)  # no more heartbeats for it
+
     beat.start()
     try:
-        outcomes = train_cohort(members, flag, look)
+        train_cohort(members, flag, look, ended)
     finally:
         beat.stop()
         for member in members:
             member.trainer.close()  # ViZDoom engines are child processes
-    return end_runs(claims, members, outcomes, logs)
+    return EXIT_OK
 
 
-def end_runs(claims, members, outcomes: dict[str, str], logs) -> int:
-    """Record each run's outcome, through its claim; a run whose claim is gone is left untouched."""
+def end_run(claims, member, outcome: str, log) -> None:
+    """Record a run's outcome through its claim; a run whose claim is gone is left untouched."""
     from igx.agents.loop import GONE
     from igx.runs.records import ClaimLost
 
-    for member in members:
-        outcome, log = outcomes[member.key], logs[member.key]
-        if outcome != GONE:
-            try:
-                member.sink.flush()
-                claims.set_status(member.key, outcome, message=f"{outcome} at {member.trainer.frames} frames")
-                log.info("%s at %d frames", outcome, member.trainer.frames)
-                continue
-            except ClaimLost:
-                pass
-        log.warning("the claim on this run is gone (requeued, taken over or deleted): stopped at %d frames"
-                    " without touching its files", member.trainer.frames)
-    return EXIT_OK
+    if outcome != GONE:
+        try:
+            member.sink.flush()
+            claims.set_status(member.key, outcome, message=f"{outcome} at {member.trainer.frames} frames")
+            log.info("%s at %d frames", outcome, member.trainer.frames)
+            return
+        except ClaimLost:
+            pass
+    log.warning("the claim on this run is gone (requeued, taken over or deleted): stopped at %d frames"
+                " without touching its files", member.trainer.frames)
 
 
 def fail_batch(registry, runs, error: str) -> None:

@@ -34,8 +34,10 @@ def test_stop_one_seed_and_delete_another_while_their_batch_trains(tmp_path, twi
     assert removed.returncode == 0, removed.stderr
     out, err = command.communicate(timeout=600)
     found = []
-    if b"Traceback" in err:
-        found.append("a traceback: " + err.decode()[-400:])
+    if b"Traceback" in err or b"error:" in err:
+        found.append("igx run complained: " + err.decode()[-400:])
+    if command.returncode != 130:  # seed 0 finished, seed 1 interrupted, seed 2 deleted: not counted
+        found.append(f"igx run exit {command.returncode}")
     found += differences_from_twin(twin, registry, by_seed[0].id, home)  # seed 0 trained on, undisturbed
     interrupted = registry.get(stopped)
     if not 0 < interrupted.checkpoint_frames < interrupted.frames_total:
