@@ -18,6 +18,7 @@ from igx.agents.config import resolve
 from igx.agents.loop import Member, Requests, in_step, train_cohort
 from igx.agents.nets import MinigridActorCritic
 from igx.agents.together import update_together
+from igx.cpu import bf16_units
 from igx.agents.trainer import Trainer
 
 SMALL = {"frames": 2048, "eval_every": 512, "eval_episodes": 16, "num_envs": 4, "steps_per_env": 64,
@@ -50,7 +51,8 @@ def assert_same_state(a: Trainer, b: Trainer) -> None:
 
 @pytest.mark.parametrize("algo, env, family, precision", [
     ("ppo", "late_explore", "minigrid", "fp32"),
-    ("ppo", "late_explore", "minigrid", "bf16"),
+    # a minute where bf16 is emulated (no AMX / AVX-512 BF16 units): then it runs with -m slow
+    pytest.param("ppo", "late_explore", "minigrid", "bf16", marks=[] if bf16_units() else [pytest.mark.slow]),
     ("elf", "late_explore", "minigrid", "fp32"),
     ("advisor", "example_4", "graph", "fp32"),
     ("teacher_distill_ppo", "example_2", "graph", "fp32"),
