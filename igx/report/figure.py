@@ -4,13 +4,30 @@ The curve is the mean over seeds of each evaluation's mean return (ViZDoom: succ
 training frames; the band is a 95% bootstrap interval of that mean by default, or the paper's
 +/- population standard deviation over seeds (`band="std"`), drawn with the paper's alpha of 0.3.
 
+Drawn to be read as a paper's figure, and not mistaken for more than it shows:
+- every curve has its algorithm's marker (a few per curve, staggered between algorithms) and line
+  style as well as its colour (`grid.AlgorithmStyle`), so it reads in greyscale and for
+  colour-blind readers, and a series of a single evaluation is a visible point;
+- the y axis leaves room below 0, where an algorithm that learns nothing lies, and curves are
+  drawn above bands and reference lines;
+- panels of one family (Minigrid, ViZDoom, the graph examples) share one x range: the paper's
+  frame budget or the family's longest drawn run, whichever is longer, so panels compare at a glance;
+- each panel says under its title how many seeds and frames its curves rest on, and the title
+  says "reduced protocol" (and by how much) when any drawn cell has fewer seeds or frames than
+  the paper ran, so a screenshot cannot pass as a full reproduction;
+- panels keep one size however many are drawn: the figure is sized to its panels, and the legend
+  takes more rows, not more width, when few are drawn.
+
 Built on `matplotlib.figure.Figure` with an explicit Agg canvas rather than pyplot: no global
 figure state, no display needed, and the caller gets the Figure object back before it is saved.
+Margins are fixed in inches rather than left to a layout engine, which would cost as much as
+drawing the figure, twice (PNG and PDF).
 """
 
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,14 +40,32 @@ from igx.report.stats import Bootstrap, mean_samples, percentile_band
 BANDS = ("ci", "std")
 BAND_ALPHA = 0.3  # the original plot_results.py
 PANEL_COLUMNS = 5
-GROUP_LINESTYLES = ("-", (0, (5, 1)), "-.", (0, (1, 1)))  # several groups of one algorithm
+# Further configuration groups of one algorithm: its own style first, then these in turn
+GROUP_LINESTYLES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)))
 REFERENCE_COLOR = "slategray"
 FIGURE_NAME = "figure2"
-LEGEND_COLUMNS = 5
-LEGEND_ROW_INCHES = 0.22
-LEGEND_ENTRY_INCHES = 3.0  # the longest label, "agent-optimal upper bound V*_L (full memory)"
-MIN_WIDTH_INCHES = 8.0  # room for the title and two legend entries when few panels are drawn
+FAMILY_NAMES = {grid.MINIGRID: "Minigrid", grid.VIZDOOM: "ViZDoom", grid.GRAPH: "Section 4 examples"}
+DEFAULT_SPAN = 2**20  # x range of a family with neither a paper budget nor drawn runs
+Y_FLOOR = -0.05  # room below 0: a curve at exactly 0 must not vanish into the x axis
+MARKERS_PER_CURVE = 8  # at most about this many markers on a curve: readable at 16 or 128 points
+MARKER_SIZE = 4.5
+MARKER_SCALE = {"*": 1.5}  # a star of the same size looks smaller than the other markers
+BAND_ZORDER, REFERENCE_ZORDER, CURVE_ZORDER = 1.0, 1.5, 2.5
 DPI = 120
+# Sizes in inches: a panel is the same size in a one-panel figure as in the full grid.
+PANEL_WIDTH_INCHES, PANEL_HEIGHT_INCHES = 2.85, 2.0
+LEFT_INCHES, RIGHT_INCHES = 0.7, 0.25  # y tick labels and axis label; the last tick label
+SHARED_Y_GAP_INCHES, OWN_Y_GAP_INCHES = 0.35, 0.85  # between columns, without and with y tick labels
+ROW_GAP_INCHES = 0.85  # x tick labels, then the next row's title and evidence line
+PANEL_HEADER_INCHES = 0.45  # a panel's title and evidence line, above the first row
+TITLE_LINE_INCHES, TITLE_TOP_INCHES = 0.2, 0.08
+BOTTOM_INCHES = 0.5  # x tick labels and axis label of the bottom row
+LEGEND_COLUMNS = 5
+LEGEND_SIDE_INCHES = 0.1  # kept clear on each side of the legend
+LEGEND_GAP_INCHES = 0.0  # the legend box has its own border padding
+TITLE_CHARS_PER_INCH = 13  # of the medium-size title: it wraps to the figure's width
+PANEL_TITLE_PAD_POINTS = 13  # room under a panel's title for its evidence line
+EVIDENCE_GAP_POINTS = 3
 
 
 @dataclass(frozen=True)
@@ -46,6 +81,7 @@ class Curve:
     low: np.ndarray
     high: np.ndarray
     n_seeds: int
+    marker: str = "o"
 
 
 def curve_of(cell: Cell, band: str, bootstrap: Bootstrap, label: str, linestyle: object = "-") -> Curve:
@@ -60,22 +96,28 @@ def curve_of(cell: Cell, band: str, bootstrap: Bootstrap, label: str, linestyle:
         low, high = percentile_band(samples, bootstrap.level)
     style = grid.algorithm_style(cell.algo)
     return Curve(cell.env, cell.algo, cell.group, label, style.color, linestyle, cell.frames,
-                 mean, low, high, cell.n_seeds)
+                 mean, low, high, cell.n_seeds, style.marker)
+
+
+def group_linestyles(algo: str) -> list[object]:
+    """Line styles of an algorithm's configuration groups: its own, then the others."""
+    own = grid.algorithm_style(algo).linestyle
+    return [own, *(style for style in GROUP_LINESTYLES if style != own)]
 
 
 def panel_curves(cells: list[Cell], band: str, bootstrap: Bootstrap) -> list[Curve]:
     """Curves of one panel; an algorithm with several groups gets one curve per group, labelled
-    by its group hash and told apart by line style."""
+    by its group hash and told apart by line style (the marker stays the algorithm's)."""
     by_algo: dict[str, list[Cell]] = {}
     for cell in sorted(cells, key=lambda c: (grid.algorithm_order(c.algo), c.group)):
         by_algo.setdefault(cell.algo, []).append(cell)
     curves = []
     for algo, groups in by_algo.items():
         name = grid.algorithm_style(algo).paper_name
+        styles = group_linestyles(algo)
         for index, cell in enumerate(groups):
             label = name if len(groups) == 1 else f"{name} [group {cell.group}]"
-            style = GROUP_LINESTYLES[index % len(GROUP_LINESTYLES)]
-            curves.append(curve_of(cell, band, bootstrap, label, style))
+            curves.append(curve_of(cell, band, bootstrap, label, styles[index % len(styles)]))
     return curves
 
 
@@ -86,6 +128,70 @@ def band_description(band: str, bootstrap: Bootstrap) -> str:
             f"({bootstrap.resamples} resamples, seed {bootstrap.seed})")
 
 
+def frames_text(frames: int) -> str:
+    """A frame count in binary units, as the x axis: 16k, 48k, 1M, 1.5M (256 below 1k)."""
+    if frames >= 2**20:
+        return f"{frames / 2**20:.3g}M"
+    if frames >= 2**10:
+        return f"{frames / 2**10:.4g}k"
+    return str(frames)
+
+
+def evidence_text(cells: list[Cell]) -> str:
+    """What curves rest on: '10 seeds x 1M frames', or '3-10 seeds, 16k-1M frames' where they differ."""
+    seeds = sorted({cell.n_seeds for cell in cells})
+    frames = sorted({cell.last_frame for cell in cells})
+    counted = f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
+    counted += " seed" if seeds[-1] == 1 else " seeds"
+    if len(frames) == 1:
+        return f"{counted} x {frames_text(frames[0])} frames"
+    return f"{counted}, {frames_text(frames[0])}-{frames_text(frames[-1])} frames"
+
+
+def families_of(panels: list[grid.EnvPanel]) -> list[str]:
+    """The panels' families, in the order their panels come."""
+    return list(dict.fromkeys(panel.family for panel in panels))
+
+
+def family_cells(cells: list[Cell], panels: list[grid.EnvPanel], family: str) -> list[Cell]:
+    envs = {panel.id for panel in panels if panel.family == family}
+    return [cell for cell in cells if cell.env in envs]
+
+
+def family_spans(cells: list[Cell], panels: list[grid.EnvPanel]) -> dict[str, int]:
+    """One x range per family: the paper's frame budget (`grid.PAPER_PROTOCOL`) or the family's
+    longest drawn run, whichever is longer; a family without a budget: its longest run."""
+    spans = {}
+    for family in families_of(panels):
+        longest = [cell.last_frame for cell in family_cells(cells, panels, family)]
+        protocol = grid.PAPER_PROTOCOL.get(family)
+        budget = [protocol[0]] if protocol else []
+        spans[family] = max([*longest, *budget]) if longest or budget else DEFAULT_SPAN
+    return spans
+
+
+def reduced_protocol_text(cells: list[Cell], panels: list[grid.EnvPanel]) -> str | None:
+    """'reduced protocol: 3 seeds x 16k frames of the paper's 10 x 1M on Minigrid' where any
+    drawn cell of a family has fewer seeds or frames than the paper ran on it (the graph examples:
+    than the protocol taken for them); None at the full protocol."""
+    shortfalls = []
+    for family in families_of(panels):
+        protocol = grid.PAPER_PROTOCOL.get(family)
+        drawn = family_cells(cells, panels, family)
+        if protocol is None or not drawn:
+            continue
+        frames, seeds = protocol
+        if all(cell.n_seeds >= seeds and cell.last_frame >= frames for cell in drawn):
+            continue
+        protocol_text = f"{seeds} x {frames_text(frames)}"
+        if family == grid.GRAPH:  # the paper gives no protocol for them
+            shortfalls.append(f"{evidence_text(drawn)} of the {protocol_text} taken for the {FAMILY_NAMES[family]}")
+        else:
+            shortfalls.append(f"{evidence_text(drawn)} of the paper's {protocol_text} on "
+                              f"{FAMILY_NAMES.get(family, family)}")
+    return "reduced protocol: " + "; ".join(shortfalls) if shortfalls else None
+
+
 def build_figure2(cells: list[Cell], *, band: str = "ci", bootstrap: Bootstrap | None = None,
                   panels: list[grid.EnvPanel] | None = None):
     """The Figure (not saved): a panel per environment of `panels` (default: Figure 2's ten)."""
@@ -94,22 +200,46 @@ def build_figure2(cells: list[Cell], *, band: str = "ci", bootstrap: Bootstrap |
 
     bootstrap = bootstrap or Bootstrap()
     panels = grid.figure2_panels() if panels is None else panels
+    shown = {panel.id for panel in panels}
+    cells = [cell for cell in cells if cell.env in shown]
     columns = max(1, min(PANEL_COLUMNS, len(panels)))
     rows = max(1, math.ceil(len(panels) / columns))
-    figure = Figure(figsize=(max(MIN_WIDTH_INCHES, 3.3 * columns), 2.7 * rows + 1.4))
+    # the final size is set once the legend's and title's rows are known; text sizes are in points
+    figure = Figure(figsize=(3.3 * columns, 2.7 * rows + 1.4))
     FigureCanvasAgg(figure)
     axes = figure.subplots(rows, columns, squeeze=False).ravel()
+    spans = family_spans(cells, panels)
     for index, (ax, panel) in enumerate(zip(axes, panels)):
         draw_panel(ax, panel, [c for c in cells if c.env == panel.id], band, bootstrap,
-                   first_column=index % columns == 0, bottom_row=index >= len(panels) - columns)
+                   span=spans[panel.family], first_column=index % columns == 0,
+                   bottom_row=index >= len(panels) - columns)
     for ax in axes[len(panels):]:
         ax.set_axis_off()
     shared = share_y_tick_labels(axes[:len(panels)], columns)
-    legend_rows = add_shared_legend(figure, axes[:len(panels)])
-    figure.suptitle(f"Figure 2: mean evaluation return against training frames\n{band_description(band, bootstrap)}",
-                    fontsize="medium")
-    fit_margins(figure, legend_rows, shared)
+    column_gap = SHARED_Y_GAP_INCHES if shared else OWN_Y_GAP_INCHES
+    width = LEFT_INCHES + columns * PANEL_WIDTH_INCHES + (columns - 1) * column_gap + RIGHT_INCHES
+    figure.set_size_inches(width, figure.get_figheight())
+    legend_height = add_shared_legend(figure, axes[:len(panels)])
+    title = title_text(band, bootstrap, reduced_protocol_text(cells, panels), width)
+    title_lines = title.count("\n") + 1
+    top = TITLE_TOP_INCHES + TITLE_LINE_INCHES * title_lines + PANEL_HEADER_INCHES
+    bottom = BOTTOM_INCHES + (legend_height + LEGEND_GAP_INCHES if legend_height else 0.0)
+    height = top + rows * PANEL_HEIGHT_INCHES + (rows - 1) * ROW_GAP_INCHES + bottom
+    figure.set_size_inches(width, height)
+    figure.suptitle(title, fontsize="medium", y=1.0 - TITLE_TOP_INCHES / height, va="top", gid="figure-title")
+    figure.subplots_adjust(left=LEFT_INCHES / width, right=1.0 - RIGHT_INCHES / width,
+                           top=1.0 - top / height, bottom=bottom / height,
+                           wspace=column_gap / PANEL_WIDTH_INCHES, hspace=ROW_GAP_INCHES / PANEL_HEIGHT_INCHES)
     return figure
+
+
+def title_text(band: str, bootstrap: Bootstrap, reduced: str | None, width_inches: float) -> str:
+    """The figure's title, each line wrapped to the figure's width."""
+    lines = ["Figure 2: mean evaluation return against training frames", band_description(band, bootstrap)]
+    if reduced:
+        lines.append(reduced)
+    chars = max(30, int(width_inches * TITLE_CHARS_PER_INCH))
+    return "\n".join(textwrap.fill(line, chars) for line in lines)
 
 
 def share_y_tick_labels(axes, columns: int) -> bool:
@@ -126,52 +256,80 @@ def share_y_tick_labels(axes, columns: int) -> bool:
     return every_row
 
 
-def fit_margins(figure, legend_rows: int, shared_y: bool) -> None:
-    """Fixed margins in inches (title on top, axis labels and legend below): a layout engine
-    would cost as much as drawing the figure, twice (PNG and PDF)."""
-    width, height = figure.get_size_inches()
-    bottom = (0.55 + LEGEND_ROW_INCHES * legend_rows) / height
-    figure.subplots_adjust(left=0.7 / width, right=1.0 - 0.25 / width, top=1.0 - 0.8 / height,
-                           bottom=bottom, wspace=0.12 if shared_y else 0.3, hspace=0.42)
-
-
 def draw_panel(ax, panel: grid.EnvPanel, cells: list[Cell], band: str, bootstrap: Bootstrap,
-               *, first_column: bool, bottom_row: bool) -> None:
-    from matplotlib.ticker import FuncFormatter, MultipleLocator
-
-    ax.set_title(panel.paper_name)
+               *, span: int, first_column: bool, bottom_row: bool) -> None:
+    ax.set_title(panel.paper_name, pad=PANEL_TITLE_PAD_POINTS)
     curves = panel_curves(cells, band, bootstrap)
-    for curve in curves:
-        line, = ax.plot(curve.frames, curve.mean, color=curve.color, linestyle=curve.linestyle,
-                        linewidth=1.4, label=curve.label)
-        line.set_gid(f"curve:{curve.algo}:{curve.group}")
-        ax.fill_between(curve.frames, curve.low, curve.high, color=curve.color, alpha=BAND_ALPHA,
-                        linewidth=0)
-    for reference in grid.reference_lines(panel.id):
-        line = ax.axhline(reference.value, color=REFERENCE_COLOR, linestyle=reference.linestyle,
-                          linewidth=1.0, label=reference.label)
-        line.set_gid(f"reference:{reference.label}")
-        if reference.low is not None and reference.high is not None:
-            ax.axhspan(reference.low, reference.high, color=REFERENCE_COLOR, alpha=0.15, linewidth=0)
-    if not cells:
+    for order, curve in enumerate(curves):
+        draw_curve(ax, curve, order)
+    draw_references(ax, panel)
+    if cells:
+        ax.annotate(evidence_text(cells), xy=(0.5, 1.0), xycoords="axes fraction",
+                    xytext=(0, EVIDENCE_GAP_POINTS), textcoords="offset points", ha="center",
+                    va="bottom", fontsize="x-small", color="0.3", gid=f"evidence:{panel.id}")
+    else:
         why = "" if panel.available else "\n(environment not built yet)"
         ax.text(0.5, 0.5, f"no runs{why}", transform=ax.transAxes, ha="center", va="center",
                 color="0.35", gid="no-runs")
-    protocol = grid.PAPER_PROTOCOL.get(panel.family, (2**20, 0))[0]
-    right = max([protocol if not cells else 0, *(c.last_frame for c in cells)])
-    ax.set_xlim(0, right)
-    step = frames_tick_step(right)
-    ax.xaxis.set_major_locator(MultipleLocator(step))
-    ax.xaxis.set_major_formatter(FuncFormatter(lambda value, _: frames_label(value, step)))
-    # the paper's [0, 1], with room for a line at 1; graph returns can go below 0 (step costs)
-    lowest = min([0.0, *(float(c.mean.min()) for c in curves)])
-    ax.set_ylim(0.0 if lowest >= 0 else lowest - 0.02, 1.02)
-    ax.yaxis.set_major_locator(MultipleLocator(0.25))
+    set_frames_axis(ax, span)
+    set_score_axis(ax, curves)
     ax.grid(alpha=0.25)
     if bottom_row:
         ax.set_xlabel("training frames")
     if first_column or panel.family == grid.VIZDOOM:
         ax.set_ylabel("success rate" if panel.family == grid.VIZDOOM else "mean evaluation return")
+
+
+def draw_curve(ax, curve: Curve, order: int) -> None:
+    """The mean with markers, above its band; a single evaluation's band is a vertical bar."""
+    points = len(curve.frames)
+    step = max(1, math.ceil(points / MARKERS_PER_CURVE))
+    # staggered: curves of a panel put their markers on different evaluations
+    markevery = (order % step, step)
+    # unclipped, so markers at the last evaluation are whole (the x range ends at the longest run)
+    line, = ax.plot(curve.frames, curve.mean, color=curve.color, linestyle=curve.linestyle,
+                    linewidth=1.4, marker=curve.marker, markevery=markevery,
+                    markersize=MARKER_SIZE * MARKER_SCALE.get(curve.marker, 1.0), markeredgewidth=0.4,
+                    markeredgecolor="white", label=curve.label, zorder=CURVE_ZORDER, clip_on=False)
+    line.set_gid(f"curve:{curve.algo}:{curve.group}")
+    if points == 1:
+        band = ax.vlines(curve.frames, curve.low, curve.high, color=curve.color, alpha=0.6,
+                         linewidth=2.0, zorder=BAND_ZORDER)
+    else:
+        band = ax.fill_between(curve.frames, curve.low, curve.high, color=curve.color, alpha=BAND_ALPHA,
+                               linewidth=0, zorder=BAND_ZORDER)
+    band.set_gid(f"band:{curve.algo}:{curve.group}")
+
+
+def draw_references(ax, panel: grid.EnvPanel) -> None:
+    for reference in grid.reference_lines(panel.id):
+        line = ax.axhline(reference.value, color=REFERENCE_COLOR, linestyle=reference.linestyle,
+                          linewidth=1.0, label=reference.label, zorder=REFERENCE_ZORDER)
+        line.set_gid(f"reference:{reference.label}")
+        if reference.low is not None and reference.high is not None:
+            ax.axhspan(reference.low, reference.high, color=REFERENCE_COLOR, alpha=0.15, linewidth=0,
+                       zorder=BAND_ZORDER)
+
+
+def set_frames_axis(ax, span: int) -> None:
+    from matplotlib.ticker import FuncFormatter, MultipleLocator
+
+    ax.set_xlim(0, span)
+    step = frames_tick_step(span)
+    ax.xaxis.set_major_locator(MultipleLocator(step))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda value, _: frames_label(value, step)))
+
+
+def set_score_axis(ax, curves: list[Curve]) -> None:
+    """The paper's [0, 1] with room for a line at 1 and below 0; wider where means go beyond
+    (graph returns can go below 0: step costs)."""
+    from matplotlib.ticker import MaxNLocator, MultipleLocator
+
+    lowest = min([0.0, *(float(np.min(c.mean)) for c in curves)])
+    highest = max([1.0, *(float(np.max(c.mean)) for c in curves)])
+    bottom, top = lowest + Y_FLOOR, highest + 0.02
+    ax.set_ylim(bottom, top)
+    ax.yaxis.set_major_locator(MultipleLocator(0.25) if top - bottom <= 2.0 else MaxNLocator(6))
 
 
 def frames_tick_step(right: float) -> int:
@@ -188,23 +346,37 @@ def frames_label(value: float, step: int) -> str:
     return f"{value / 2**10:g}k"
 
 
-def add_shared_legend(figure, axes) -> int:
-    """One legend for every panel: algorithms in the grid's order, then the reference lines.
-    Returns its number of rows."""
+def add_shared_legend(figure, axes) -> float:
+    """One legend for every panel: algorithms in the grid's order, then the reference lines; each
+    entry shows its marker and line style. As many entries side by side as the figure's width
+    holds (measured, not guessed: mathtext labels vary): a narrow figure gets more rows.
+    Returns its height in inches (0 without entries)."""
     handles: dict[str, object] = {}
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
     if not handles:
-        return 0
-    curves = [label for label, h in handles.items() if not str(h.get_gid()).startswith("reference:")]
+        return 0.0
+    curves = [label for label, h in handles.items() if str(h.get_gid()).startswith("curve:")]
+    # the grid's order, whichever panel an algorithm first appears in (gid: "curve:algo:group")
+    curves.sort(key=lambda label: curve_order(handles[label].get_gid()))
     references = [label for label in handles if label not in curves]
     labels = curves + references
-    fitting = int(figure.get_figwidth() // LEGEND_ENTRY_INCHES)  # entries side by side that fit
-    columns = max(1, min(LEGEND_COLUMNS, len(labels), fitting))
-    figure.legend([handles[label] for label in labels], labels, loc="lower center",
-                  bbox_to_anchor=(0.5, 0.0), ncols=columns, fontsize="small", frameon=False)
-    return math.ceil(len(labels) / columns)
+    renderer = figure.canvas.get_renderer()
+    for columns in range(min(LEGEND_COLUMNS, len(labels)), 0, -1):
+        legend = figure.legend([handles[label] for label in labels], labels, loc="lower center",
+                               numpoints=1, bbox_to_anchor=(0.5, 0.0), ncols=columns, fontsize="small",
+                               frameon=False)
+        box = legend.get_window_extent(renderer)
+        if box.width <= figure.bbox.width - 2 * LEGEND_SIDE_INCHES * figure.dpi or columns == 1:
+            return box.height / figure.dpi
+        legend.remove()
+    raise AssertionError("unreachable: one column always returns")
+
+
+def curve_order(gid: str) -> tuple:
+    _, algo, group = gid.split(":", 2)
+    return (*grid.algorithm_order(algo), group)
 
 
 def figure_paths(out: Path | None, home: Path) -> tuple[Path, Path]:

@@ -1,8 +1,18 @@
 """Figure 2 as data: which environments and algorithms it shows, in which order and colours.
 
 The algorithm list lives here and not in `igx.agents.spec` because `igx.report` must never import
-`igx.agents` (architecture.md): figures, tables and claims need no torch. Colours are those of the
-original `plot_results.py` (original-implementation.md §4); names are the paper's.
+`igx.agents` (architecture.md): figures, tables and claims need no torch. Names are the paper's.
+
+Styles depart from the original `plot_results.py` (original-implementation.md §4), whose colours
+keep their hue family here (red -> vermillion, blue -> blue, turquoise -> sky blue, magenta ->
+reddish purple, gold -> orange, green -> bluish green) but come from the colour-blind-safe
+Okabe-Ito palette, with three of Paul Tol's where it has too few: the original's red PPO and
+green ELF (the comparison the paper is about) look alike to red-green colour-blind readers, its
+blue On-Policy Distill and dark-orchid Teacher Distill then PPO look alike to everyone, its
+dim-grey N-Distill+R and black Expert Matching+R are one colour in greyscale, and its gold is
+faint on white. Every algorithm also has its own marker and a line style, chosen so that two
+algorithms whose greyscale luminance is within 0.08 never share a line style: the figure reads
+in greyscale and without colour (a test holds the table to it).
 
 Environments come from `environments.catalog` where it knows them; the two ViZDoom rooms are listed
 here too, so that their panels exist (saying "no runs") before the rooms are built.
@@ -16,6 +26,7 @@ import environments
 
 MINIGRID, GRAPH, VIZDOOM = "minigrid", "graph", "vizdoom"
 FALLBACK_COLORS = ("saddlebrown", "hotpink", "olive", "cyan", "navy", "lime")
+FALLBACK_MARKERS = ("1", "2", "3", "4", "+", "x")  # unfilled: never one of the table's filled markers
 
 
 @dataclass(frozen=True)
@@ -24,27 +35,32 @@ class AlgorithmStyle:
     paper_name: str
     color: str
     in_grid: bool  # one of the nine algorithms of Figure 2 (and so of the claims)
+    linestyle: str = "-"  # of its first configuration group (further groups get other styles)
+    marker: str = "o"  # on every group's curve, so groups of one algorithm share it
 
 
 FIGURE2_ALGORITHMS: tuple[AlgorithmStyle, ...] = (
-    AlgorithmStyle("ppo", "PPO", "red", True),
-    AlgorithmStyle("teacher_distill", "Teacher Distill", "darkturquoise", True),
-    AlgorithmStyle("on_policy_distill", "On-Policy Distill", "blue", True),
-    AlgorithmStyle("on_policy_distill_r", "On-Policy Distill+R", "magenta", True),
-    AlgorithmStyle("n_distill_r", "N-Distill+R", "dimgrey", True),
-    AlgorithmStyle("expert_matching_r", "Expert Matching Reward+R", "black", True),
-    AlgorithmStyle("advisor", "ADVISOR", "gold", True),
-    AlgorithmStyle("elf", "ELF", "green", True),
-    AlgorithmStyle("teacher_distill_ppo", "Teacher Distill then PPO", "darkorchid", True),
+    # greyscale luminance (0.299 R + 0.587 G + 0.114 B) in the comments: neighbours within 0.08
+    # differ in line style
+    AlgorithmStyle("ppo", "PPO", "#D55E00", True, "--", "o"),  # vermillion, 0.47
+    AlgorithmStyle("teacher_distill", "Teacher Distill", "#56B4E9", True, "--", "s"),  # sky blue, 0.62
+    AlgorithmStyle("on_policy_distill", "On-Policy Distill", "#0072B2", True, ":", "^"),  # blue, 0.34
+    AlgorithmStyle("on_policy_distill_r", "On-Policy Distill+R", "#CC79A7", True, "-.", "v"),  # reddish purple, 0.59
+    AlgorithmStyle("n_distill_r", "N-Distill+R", "#882255", True, "-.", "D"),  # Tol's wine, 0.28
+    AlgorithmStyle("expert_matching_r", "Expert Matching Reward+R", "#000000", True, "-", "X"),  # black, 0
+    AlgorithmStyle("advisor", "ADVISOR", "#E69F00", True, ":", "P"),  # orange, 0.64
+    AlgorithmStyle("elf", "ELF", "#009E73", True, "-", "*"),  # bluish green, 0.42
+    AlgorithmStyle("teacher_distill_ppo", "Teacher Distill then PPO", "#332288", True, "--", "p"),  # Tol's indigo, 0.20
 )
 # Drawn when present, never part of the grid's gaps or of a claim (decisions.md).
 EXTRA_ALGORITHMS: tuple[AlgorithmStyle, ...] = (
-    AlgorithmStyle("cosil", "COSIL (extra, not in Table 1)", "orange", False),
+    AlgorithmStyle("cosil", "COSIL (extra, not in Table 1)", "#999933", False, "-", "h"),  # Tol's olive, 0.55
 )
 _STYLES = {style.id: style for style in (*FIGURE2_ALGORITHMS, *EXTRA_ALGORITHMS)}
 
-# The paper's protocol per family: (frames per run, seeds). Graph examples have none (Section 4 is exact).
-PAPER_PROTOCOL: dict[str, tuple[int, int]] = {MINIGRID: (2**20, 10), VIZDOOM: (2**21, 3)}
+# The paper's protocol per family: (frames per run, seeds). It gives none for the Section 4 (graph)
+# examples, whose values are exact: 3 seeds x 2^17 frames is taken as theirs.
+PAPER_PROTOCOL: dict[str, tuple[int, int]] = {MINIGRID: (2**20, 10), VIZDOOM: (2**21, 3), GRAPH: (2**17, 3)}
 
 # Rooms not (yet) in the catalog still get their Figure-2 panels.
 VIZDOOM_ROOMS: tuple[tuple[str, str], ...] = (
@@ -80,8 +96,9 @@ def algorithm_style(algo: str) -> AlgorithmStyle:
     """The style of `algo`; an algorithm this table does not know yet still gets a stable colour."""
     if algo in _STYLES:
         return _STYLES[algo]
-    color = FALLBACK_COLORS[sum(map(ord, algo)) % len(FALLBACK_COLORS)]
-    return AlgorithmStyle(algo, algo, color, False)
+    index = sum(map(ord, algo))
+    color = FALLBACK_COLORS[index % len(FALLBACK_COLORS)]
+    return AlgorithmStyle(algo, algo, color, False, "-", FALLBACK_MARKERS[index % len(FALLBACK_MARKERS)])
 
 
 def algorithm_order(algo: str) -> tuple[int, str]:
@@ -141,7 +158,8 @@ def expert_value(env: str) -> float | None:
 
 
 def reference_lines(env: str) -> list[Reference]:
-    """V_E and V*_L where exact; on ViZDoom the expert's measured success rate, where measured."""
+    """V_E and V*_L where exact; on ViZDoom the expert's measured success rate, where measured.
+    Labels are mathtext (figure legends render `$V^*_L$` as math)."""
     if uses_success_rate(env):
         info = _catalog_info(env)
         # a ViZDoom catalog entry may carry the expert's Monte-Carlo success rate and its interval
@@ -152,9 +170,9 @@ def reference_lines(env: str) -> list[Reference]:
         return [Reference("expert success rate (measured)", float(measured), "--", low, high)]
     lines = []
     if expert_value(env) is not None:
-        lines.append(Reference("expert V_E (exact)", float(expert_value(env)), "--"))
+        lines.append(Reference("expert $V_E$ (exact)", float(expert_value(env)), "--"))
     if agent_optimal_value(env) is not None:
-        label = "agent-optimal upper bound V*_L (full memory)"
+        label = "agent-optimal upper bound $V^*_L$ (full memory)"
         lines.append(Reference(label, float(agent_optimal_value(env)), ":"))
     return lines
 
@@ -168,5 +186,6 @@ def normalised_score_kind(env: str) -> str | None:
 
 
 def paper_protocol(env: str) -> tuple[int, int] | None:
-    """(frames, seeds) the paper ran on `env`'s family, None where it ran none."""
+    """(frames, seeds) the paper ran on `env`'s family (taken for the graph examples), None for
+    a family it does not know."""
     return PAPER_PROTOCOL.get(env_family(env))
