@@ -29,7 +29,7 @@ TRAINING_DEFAULTS: dict[str, object] = {
     "gae_lambda": 0.95,
     "clip_eps": 0.2,
     "max_grad_norm": 0.5,
-    "eval_every": 8192,
+    "eval_every": 8192,  # plus frame 0 and the last frame: igx.agents.loop.evaluation_due
     "eval_episodes": 512,
     "precision": "fp32",
 }

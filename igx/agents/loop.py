@@ -5,6 +5,8 @@ keeps its own networks, optimisers, environments and generators; members at the 
 training take their updates together (`igx.agents.together`: one stacked pass for all of them),
 and a seed's results do not depend on what else shares its process (tests/agents/test_together.py),
 so a member can leave the batch (stopped, deleted, taken over) while the others train on.
+When a run is evaluated is decided in one place, `evaluation_due` (igx bench's projection counts
+evaluations with it too).
 """
 
 from __future__ import annotations
@@ -12,7 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
-from igx.agents.config import CHECKPOINT_EVERY_UPDATES, group_hash
+from igx.agents import spec
+from igx.agents.config import CHECKPOINT_EVERY_UPDATES, frames_per_update, group_hash
 from igx.agents.evaluate import EvalResult
 from igx.agents.together import update_together
 from igx.agents.trainer import Trainer
@@ -70,13 +73,26 @@ def checkpoint(member: Member) -> None:
 def step_together(members: list[Member]) -> list[Member]:
     """One update of the members furthest behind, those at the same point of training together;
     members ahead wait, so that a batch resumed from checkpoints of different ages lines up.
+    A member about to take its first update evaluates its initial network first (frame 0), here
+    and not when it is restored: no stop, hence no checkpoint, falls between that evaluation and
+    the first update, so a checkpoint at frame 0 always holds the evaluator's fresh state and a
+    run resumed from it evaluates frame 0 to the same values.
     Returns the members whose claim turned out to be gone while recording the update."""
     behind = min(m.trainer.frames for m in members)
     gone = []
     for cohort in in_step([m for m in members if m.trainer.frames == behind]):
-        for member, values in zip(cohort, update_together([m.trainer for m in cohort])):
+        ready = []
+        for member in cohort:
             try:
-                after_update(member, values)
+                evaluate_if_due(member, behind)
+                ready.append(member)
+            except ClaimLost:
+                gone.append(member)
+        if not ready:
+            continue
+        for member, values in zip(ready, update_together([m.trainer for m in ready])):
+            try:
+                after_update(member, values, behind)
             except ClaimLost:
                 gone.append(member)
     return gone
@@ -91,12 +107,53 @@ def in_step(members: list[Member]) -> list[list[Member]]:
     return list(cohorts.values())
 
 
-def after_update(member: Member, values: dict[str, float]) -> None:
-    """The update's metrics, the evaluation when the frame schedule says so, the checkpoint."""
+def evaluation_due(frames_before: int, frames_after: int, config: dict) -> bool:
+    """The evaluation schedule, decided here only: whether a run of `config` is evaluated when its
+    frame count goes from `frames_before` to `frames_after` (one update; both equal: no update yet).
+
+    A run is evaluated
+    - at frame 0, once: the initial network, before its first update, so that every curve starts
+      at the origin, as the paper's do. A run resumed from a checkpoint at frames > 0 never sees
+      frame 0 again; one restarted from scratch evaluates it again, to the same values (fresh
+      evaluation envs and generator), which the registry's upsert on (run, frames) keeps once;
+    - after every update that reaches or passes a multiple of `eval_every` (eval_every is
+      rounded to whole updates, so the update lands on it);
+    - after the update that reaches the frame budget `frames`, whether or not it is a multiple of
+      eval_every, so the final policy is always evaluated. Frames move by whole updates, so this
+      last point may lie past `frames`; every point is labelled with the trainer's real count.
+    At most one evaluation per update, so no frame is evaluated twice."""
+    if frames_after == 0:
+        return True
+    every, budget = int(config["eval_every"]), int(config["frames"])
+    return frames_after // every > frames_before // every or frames_before < budget <= frames_after
+
+
+def evaluation_frames(config: dict) -> list[int]:
+    """Every frame a run of `config` is evaluated at (`evaluation_due` over its updates, each of
+    `frames_per_update` frames): e.g. frames 12288, eval_every 8192 -> [0, 8192, 12288].
+    Walks the run's updates (512 for the paper's 2^20 frames)."""
+    step = frames_per_update(spec.get_algorithm(config["algo"]), config)
+    frames, budget = 0, int(config["frames"])
+    points = [0] if evaluation_due(0, 0, config) else []
+    while frames < budget:
+        before, frames = frames, frames + step
+        if evaluation_due(before, frames, config):
+            points.append(frames)
+    return points
+
+
+def evaluate_if_due(member: Member, frames_before: int) -> None:
+    """Evaluate `member` and record it when its frames moving from `frames_before` call for it."""
+    trainer = member.trainer
+    if evaluation_due(frames_before, trainer.frames, trainer.config):
+        member.sink.evaluation(trainer.evaluate())
+
+
+def after_update(member: Member, values: dict[str, float], frames_before: int) -> None:
+    """The update's metrics, the evaluation when the schedule says so, the checkpoint."""
     trainer = member.trainer
     member.sink.metrics(trainer.frames, values)
-    if trainer.frames % int(trainer.config["eval_every"]) == 0:
-        member.sink.evaluation(trainer.evaluate())
+    evaluate_if_due(member, frames_before)
     if trainer.updates % CHECKPOINT_EVERY_UPDATES == 0 or member.done:
         checkpoint(member)
 

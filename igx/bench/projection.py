@@ -6,7 +6,9 @@ Assumptions, stated in the output too: every map trains at late_explore's measur
 network dominates an update; the env is a small share); jobs scale linearly across cores (each
 worker has a core of its own); an evaluation costs what it was measured to cost on late_explore,
 scaled by the map's time limit for the time-limit bound (a 7x7 map's episodes end at 98 steps,
-late_explore's at 162).
+late_explore's at 162). A run takes as many evaluations as the training loop's schedule gives it
+(`igx.agents.loop.evaluation_frames`: frame 0, every eval_every, the last frame; 129 for 2^20
+frames every 8192).
 """
 
 from __future__ import annotations
@@ -65,20 +67,34 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
     return figures
 
 
+def evaluations_per_run(config: dict) -> int:
+    """Evaluations a run of `config` takes, counted by the training loop's own schedule (frame 0,
+    every eval_every, the last frame), so the projection and the loop cannot disagree."""
+    from igx.agents.loop import evaluation_frames
+
+    return len(evaluation_frames(config))
+
+
+def figure2_config(algo: str) -> dict:
+    """The resolved configuration of a Figure-2 Minigrid run of `algo` (the defaults)."""
+    from igx.agents.config import resolve
+
+    return resolve(algo, "late_explore", "minigrid", {}).config
+
+
 def grid_seconds(speeds: dict[str, dict], evaluation: dict) -> tuple[float, float, float]:
     """One worker's seconds for the whole grid: training, and evaluation two ways (see facts)."""
     from environments.minigrid.maps import MAPS
     from igx.agents.config import TRAINING_DEFAULTS
 
-    frames, eval_every = int(TRAINING_DEFAULTS["frames"]), int(TRAINING_DEFAULTS["eval_every"])
-    evaluations_per_run = frames // eval_every
-    runs_per_map = SEEDS * len(speeds)
+    frames = int(TRAINING_DEFAULTS["frames"])
+    evaluations_per_map = SEEDS * sum(evaluations_per_run(figure2_config(algo)) for algo in speeds)
     train_seconds_per_map = sum(SEEDS * frames / s["fps"] for s in speeds.values())
     reference_steps = evaluation["max_steps"]
     eval_bound_per_map = [evaluation["time_limit_bound_s"] * spec.max_steps / reference_steps for spec in MAPS.values()]
     train = len(MAPS) * train_seconds_per_map
-    eval_untrained = len(MAPS) * runs_per_map * evaluations_per_run * evaluation["untrained_policy_s"]
-    eval_bound = sum(runs_per_map * evaluations_per_run * seconds for seconds in eval_bound_per_map)
+    eval_untrained = len(MAPS) * evaluations_per_map * evaluation["untrained_policy_s"]
+    eval_bound = sum(evaluations_per_map * seconds for seconds in eval_bound_per_map)
     return train, eval_untrained, eval_bound
 
 
@@ -90,6 +106,7 @@ def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
         "maps": len(MAPS), "algorithms": len(speeds), "seeds": SEEDS,
         "runs": len(MAPS) * len(speeds) * SEEDS, "frames_per_run": int(TRAINING_DEFAULTS["frames"]),
         "eval_every": int(TRAINING_DEFAULTS["eval_every"]), "eval_episodes": int(TRAINING_DEFAULTS["eval_episodes"]),
+        "evaluations_per_run": {algo: evaluations_per_run(figure2_config(algo)) for algo in speeds},
         "jobs": jobs,
         "assumptions": [
             "every map trains at late_explore's measured frames/s",

@@ -346,8 +346,12 @@ def run_command(
     vizdoom: bool = typer.Option(False, "--vizdoom", help="With --figure 2: only the two ViZDoom panels."),
     seeds: int = typer.Option(1, "--seeds", "-n", help=f"Number of seeds (1..{MAX_SEEDS}): runs seeds 0..N-1; more seeds later add the missing ones."),
     frames: Optional[int] = typer.Option(None, "--frames", help="Training frames per run (default 2^20), rounded up to whole updates."),
-    eval_every: Optional[int] = typer.Option(None, "--eval-every", help="Evaluate every N frames (default 8192)."),
-    eval_episodes: Optional[int] = typer.Option(None, "--eval-episodes", help="Episodes per evaluation (default 512)."),
+    eval_every: Optional[int] = typer.Option(
+        None, "--eval-every",
+        help="Evaluate every N frames (default 8192; ViZDoom 65536), rounded up to whole updates; "
+             "the initial network (frame 0) and the final policy are always evaluated too."),
+    eval_episodes: Optional[int] = typer.Option(
+        None, "--eval-episodes", help="Episodes per evaluation (default 512; ViZDoom 128), each run to its end."),
     sets: Optional[list[str]] = typer.Option(None, "--set", help="Override any configuration key: --set lr=5e-4 (repeatable)."),
     precision: Optional[Precision] = typer.Option(
         None, "--precision",

@@ -106,7 +106,7 @@ def test_projection_adds_up_runs_over_jobs():
     assert hours["without_eval"] == pytest.approx((8 * 8 * 10 * 1 + 8 * 10 * 2) / 2)
     assert hours["best_without_eval"] == pytest.approx(hours["without_eval"] / 4)
     assert hours["with_eval_time_limit_bound"] == pytest.approx(hours["without_eval"])
-    evaluation["untrained_policy_s"] = 3600.0 / 128  # 128 evaluations per run: one more hour each
+    evaluation["untrained_policy_s"] = 3600.0 / 129  # 129 evaluations per run (frame 0, every 8192): one more hour each
     assert grid_hours(speeds, evaluation, 2, 1.0)["with_eval_untrained_policy"] == pytest.approx(
         hours["without_eval"] + 720 / 2)
 

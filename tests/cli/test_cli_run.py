@@ -16,7 +16,7 @@ def test_ppo_smoke_two_seeds_finish_with_evaluations(igx_home):
     assert all(r["status"] == "finished" and r["frames"] == 16384 for r in runs)
     for run in runs:
         shown = igx_json("show", run["id"], "--json")
-        assert [e["frames"] for e in shown["evaluations"]] == [8192, 16384]
+        assert [e["frames"] for e in shown["evaluations"]] == [0, 8192, 16384]
         assert all(e["episodes"] == 512 for e in shown["evaluations"])
         assert shown["config"]["seed"] == run["seed"] and shown["config"]["algo"] == "ppo"
         assert Path(shown["checkpoint"]).is_file() and Path(shown["log_path"]).is_file()

@@ -44,7 +44,7 @@ def test_signal_to_igx_run_checkpoints_and_interrupts(igx_home, signum, code):
     assert "resuming from its last checkpoint" in err.decode()
     final = igx_json("show", run["id"], "--json")
     assert final["status"] == "finished" and final["attempts"] == 2
-    assert [e["frames"] for e in final["evaluations"]] == list(range(8192, 122881, 8192))
+    assert [e["frames"] for e in final["evaluations"]] == list(range(0, 122881, 8192))
 
 
 def test_igx_stop_interrupts_a_running_run(igx_home):

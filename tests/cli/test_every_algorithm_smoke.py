@@ -33,4 +33,4 @@ def test_every_algorithm_writes_metrics_and_evaluations(igx_home):
         algo = spec.get_algorithm(run.algo)
         prefix = "" if len(algo.streams) == 1 else f"{algo.streams[-1].name}/"
         assert any(k.startswith(f"{prefix}loss/") for k in keys), (run.name, keys)
-        assert [e.frames for e in registry.evaluations(run.id)] == [1024, 2048]
+        assert [e.frames for e in registry.evaluations(run.id)] == [0, 1024, 2048]

@@ -24,12 +24,12 @@ from igx.runs.registry import Registry
 pytestmark = pytest.mark.timeout(300)
 
 # 20 updates of 8 envs x 128 steps: a checkpoint at update 10, so a kill after it has 10 updates of
-# room before the end, and one at 20; an evaluation every 2 updates.
+# room before the end, and one at 20; evaluations at frame 0 and every 2 updates.
 FRAMES = 20480
 SWEEP = ["--algo", "ppo", "--env", "example_1", "--frames", str(FRAMES), "--eval-every", "2048",
          "--set", "eval_episodes=32", "--set", "num_envs=8",
          "--batch-seeds", "1"]  # a Ray task a run: these tests are about tasks, not batching
-EVAL_FRAMES = list(range(2048, FRAMES + 1, 2048))
+EVAL_FRAMES = list(range(0, FRAMES + 1, 2048))
 FIRST_CHECKPOINT = 10240
 SEEDS = 3  # on 2 Ray CPUs: two tasks run, one waits
 

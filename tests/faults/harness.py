@@ -16,9 +16,9 @@ from igx.runs.checkpoints import TEMP_MARK, checkpoint_path, checkpoints_in, dig
 from igx.runs.registry import Registry
 
 SEED = 0  # what `igx run` (CLI_RUN, one seed) trains, so one twin serves every scenario
-# 24 updates of 2048 frames: checkpoints at updates 10, 20 and 24, an evaluation every 2 updates.
+# 24 updates of 2048 frames: checkpoints at updates 10, 20 and 24, evaluations at frame 0 and every 2 updates.
 OVERRIDES = {"frames": 49152, "eval_every": 4096, "eval_episodes": 32}
-EVALUATION_FRAMES = list(range(4096, 49153, 4096))
+EVALUATION_FRAMES = list(range(0, 49153, 4096))
 CLI_RUN = ("run", "--algo", "ppo", "--env", "late_explore", "--frames", "49152", "--eval-every", "4096",
            "--set", "eval_episodes=32", "--jobs", "1")  # the same group as OVERRIDES, from the CLI
 

@@ -26,8 +26,8 @@ RUNS = [
     ("random", "metric_transaction"), ("checkpoint_write", "evaluation_transaction"),
     ("metric_transaction", "checkpoint_write"), ("evaluation_transaction", "metric_transaction"),
 ]
-LAST_RANDOM_EVALUATION = 10  # of 12: leaves the worker a few seconds to be killed in
-# the latest occurrence a first kill may pick: checkpoint 1 is at update 10 (5 evaluations done)
+LAST_RANDOM_EVALUATION = 10  # of 13 (frame 0's first): leaves the worker a few seconds to be killed in
+# the latest occurrence a first kill may pick: checkpoint 1 is at update 10 (6 evaluations done, frame 0's first)
 FIRST_KILL_LIMIT = {"checkpoint_write": 1, "metric_transaction": 8, "evaluation_transaction": 8}
 DESCRIPTIONS = {
     "random": "SIGKILL at a random moment (rollout/update/evaluation)",

@@ -16,7 +16,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.faults, pytest.mark.timeout(900)]  #
 
 # The default evaluation schedule: 8192 frames; fewer episodes to keep it quick (not the schedule).
 DEFAULT_SCHEDULE = {"frames": 49152, "eval_every": 8192, "eval_episodes": 32}
-EVALUATIONS = list(range(8192, 49153, 8192))
+EVALUATIONS = list(range(0, 49153, 8192))
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +35,7 @@ def test_a_kill_right_after_a_checkpoint_loses_no_metric_row(tmp_path, default_s
     monkeypatch.setenv(FLUSH_SECONDS_ENV, "3600")
     killed = start_faulty_worker(home, run_id, "checkpoint_recorded:1").wait(timeout=300)
     assert killed == -9, "the worker was not killed at the checkpoint"
-    assert registry.get(run_id).checkpoint_frames == 20480  # update 10, between evaluations 2 and 3
+    assert registry.get(run_id).checkpoint_frames == 20480  # update 10, between the evaluations at 16384 and 24576
     declare_lost_and_requeue(registry, run_id)
     assert start_worker(home, run_id).wait(timeout=300) == 0
     monkeypatch.setattr(harness, "EVALUATION_FRAMES", EVALUATIONS)

@@ -9,7 +9,7 @@ from exact_resume import (assert_same_weights, declare_lost_and_requeue, enqueue
                           final_weights, kill_after_evaluations, start_worker, train_uninterrupted)
 from igx.runs.paths import run_dir
 
-# 24 updates: checkpoints at updates 10 and 20 and the end, evaluations every 2 updates.
+# 24 updates: checkpoints at updates 10 and 20 and the end, evaluations at frame 0 and every 2 updates.
 OVERRIDES = {"frames": 49152, "eval_every": 4096, "eval_episodes": 64}
 
 
@@ -28,7 +28,7 @@ def test_sigkill_at_random_moments_then_resume_is_exact(tmp_path, twin, monkeypa
     monkeypatch.setenv("IGX_HOME", str(home))
     moments = random.Random(20230501)
     kills = 0
-    for count in sorted(moments.sample(range(1, 12), 4)):  # 12 evaluations in all
+    for count in sorted(moments.sample(range(1, 12), 4)):  # 13 evaluations in all, frame 0's first
         if not kill_after_evaluations(start_worker(home, run_id), registry, run_id, count, moments.uniform(0.0, 0.6)):
             break
         kills += 1
@@ -39,7 +39,7 @@ def test_sigkill_at_random_moments_then_resume_is_exact(tmp_path, twin, monkeypa
     assert kills >= 3, "the worker finished before it could be killed; the test proved nothing"
     assert registry.get(run_id).status == "finished"
     assert evaluation_rows(registry, run_id) == rows
-    assert [r["frames"] for r in rows] == list(range(4096, 49153, 4096))
+    assert [r["frames"] for r in rows] == list(range(0, 49153, 4096))
     assert_same_weights(final_weights(run_dir(run_id)), weights)
     attempts = registry.get(run_id).attempts
     assert attempts == kills + 1
