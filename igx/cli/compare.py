@@ -65,6 +65,26 @@ def chosen_format(as_json: bool, as_csv: bool, as_markdown: bool, as_latex: bool
     return chosen[0] if chosen else None
 
 
+def check_gates(min_seeds: int, min_frames_fraction: float) -> None:
+    if min_seeds < 2:
+        raise ConfigError(f"--min-seeds must be at least 2 (an interval over seeds needs two), got {min_seeds}")
+    if not 0.0 <= min_frames_fraction <= 1.0:
+        raise ConfigError(f"--min-frames-fraction must lie in [0, 1] (a share of the paper's frames per run), "
+                          f"got {min_frames_fraction}")
+
+
+def default_configuration(algo: str, env: str) -> dict:
+    """igx's default configuration of (algo, env), {} where either is unknown to this build
+    (igx.agents.config needs no torch; igx.report never imports igx.agents, so it is passed in)."""
+    import environments
+    from igx.agents import config, spec
+
+    try:
+        return config.defaults_for(spec.get_algorithm(algo), environments.get_env_info(env).family)
+    except (KeyError, environments.UnknownEnvironment):
+        return {}
+
+
 def check_options(figure: int | None, claims: bool, band: str, resamples: int, frames_at: int | None) -> None:
     if figure is not None and figure != 2:
         raise ConfigError(f"--figure {figure}: igx draws the paper's Figure 2 only (--figure 2)")
@@ -87,10 +107,12 @@ def compare_command(
     out: Optional[Path] = typer.Option(None, "--out", help="Where to save the figure (PNG and PDF; a .png/.pdf suffix or a directory); default $IGX_HOME/figures/figure2."),
     envs: Optional[list[str]] = typer.Option(None, "--env", help="Only this environment (repeatable)."),
     algos: Optional[list[str]] = typer.Option(None, "--algo", help="Only this algorithm (repeatable)."),
-    group: Optional[str] = typer.Option(None, "--group", help="Only this configuration group (hash, see `igx ls --json`)."),
+    groups: Optional[list[str]] = typer.Option(None, "--group", help="Only this configuration group (hash, see `igx ls --json`; repeatable). Naming groups lets claims compare non-default configurations."),
     frames_at: Optional[int] = typer.Option(None, "--frames-at", help="Use only evaluation points at frames <= N."),
     include_running: bool = typer.Option(False, "--include-running", help="Count running, interrupted and lost runs too (their points so far); default: finished runs only."),
-    resamples: int = typer.Option(2000, "--resamples", help="Bootstrap resamples for every interval."),
+    min_seeds: int = typer.Option(3, "--min-seeds", help="Claims: seeds every compared cell needs for a verdict (else 'insufficient evidence')."),
+    min_frames_fraction: float = typer.Option(0.5, "--min-frames-fraction", help="Claims: share of the paper's frames per run every compared cell needs (2^20 Minigrid, 2^21 ViZDoom, 2^17 Section 4)."),
+    resamples: int = typer.Option(2000, "--resamples", help="Bootstrap resamples for the aggregates and figure bands."),
     bootstrap_seed: int = typer.Option(0, "--bootstrap-seed", help="Seed of the bootstrap (intervals are reproducible for a given seed)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     as_csv: bool = typer.Option(False, "--csv", help="Print CSV (long format: one row per estimate)."),
@@ -98,14 +120,22 @@ def compare_command(
     as_latex: bool = typer.Option(False, "--latex", help="Print LaTeX tables (booktabs)."),
 ) -> None:
     """Compare algorithms across seeds: final return and AUC with 95% CIs, IQM, optimality gap,
-    probability of improvement; or draw Figure 2 (--figure 2); or judge the paper's claims (--claims)."""
+    probability of improvement; or draw Figure 2 (--figure 2); or judge the paper's claims (--claims).
+
+    A claim is judged only on enough evidence (--min-seeds, --min-frames-fraction, igx's default
+    configuration unless --group names the groups, comparable cells); otherwise it reads
+    'insufficient evidence' with the `igx run` lines that would decide it. Verdicts below the
+    paper's full protocol say so: 'supported (reduced: 3 seeds)'."""
     check_options(figure, claims, band, resamples, frames_at)
+    check_gates(min_seeds, min_frames_fraction)
     fmt = chosen_format(as_json, as_csv, as_markdown, as_latex)
     from igx.cli.listing import open_registry_for_reading
     from igx.report.pipeline import Query
+    from igx.report.evidence import Gates
     from igx.report.stats import Bootstrap
 
-    query = Query(resolve_envs(envs), resolve_algos(algos), group, include_running, frames_at)
+    query = Query(resolve_envs(envs), resolve_algos(algos), list(dict.fromkeys(groups)) if groups else None,
+                  include_running, frames_at, default_configuration)
     bootstrap = Bootstrap(resamples=resamples, seed=bootstrap_seed)
     registry = open_registry_for_reading()
     if figure is not None:
@@ -115,7 +145,7 @@ def compare_command(
     elif claims:
         from igx.report.pipeline import judge_claims
 
-        print_claims(judge_claims(registry, query, bootstrap), fmt)
+        print_claims(judge_claims(registry, query, bootstrap, Gates(min_seeds, min_frames_fraction)), fmt)
     else:
         from igx.report.pipeline import compare
 
@@ -192,3 +222,19 @@ def print_claims(report, fmt: str | None) -> None:
         return
     notes = [*report.notes, *claim_tables.claims_warnings(report)]
     print_tables(claim_tables.claims_tables(report), notes, fmt, lambda: claim_tables.claims_rows(report))
+    print_commands(claim_tables.claims_commands(report), fmt)
+
+
+def print_commands(commands: list[str], fmt: str | None) -> None:
+    """The `igx run` lines that would decide the insufficient claims, one per line: after the
+    tables on stdout, on stderr where stdout is CSV or LaTeX."""
+    if not commands:
+        return
+    head = "# igx run lines that would give the insufficient claims enough evidence:"
+    if fmt in ("csv", "latex"):
+        for line in (head, *commands):
+            output.notice(line)
+        return
+    lines = [head, *commands] if fmt is None else ["", "```bash", head, *commands, "```"]
+    for line in lines:
+        output.stdout.print(line, highlight=False, markup=False, soft_wrap=True)

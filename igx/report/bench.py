@@ -30,17 +30,20 @@ EPISODES = 512
 
 
 def add_run(registry, *, env: str, algo: str, seed: int, frames: list[int], returns, success=None,
-            group: str | None = None, status: str = "finished", frames_total: int | None = None):
+            group: str | None = None, status: str = "finished", frames_total: int | None = None,
+            config: dict | None = None, return_std: float = 0.0, episodes: int | None = None):
     """One run with these evaluation points, moved to `status` as a worker would (claim, write
-    evaluations, finish); returns the Run as the registry now holds it."""
+    evaluations, finish); returns the Run as the registry now holds it. `config` adds to its
+    (minimal) configuration; `return_std` and `episodes` are every point's episode spread and count."""
     group = group or f"{env}-{algo}"
     total = frames_total or (frames[-1] if frames else 0)
-    run = registry.add_runs([NewRun(group, algo, env, seed, total, {"algo": algo, "env": env, "seed": seed})])[0]
+    run = registry.add_runs([NewRun(group, algo, env, seed, total,
+                                    {"algo": algo, "env": env, **(config or {}), "seed": seed})])[0]
     if status == "queued":
         return run
     registry.claim(WorkerIdentity.current(), run_ids=[run.id])
     success = returns if success is None else success
-    points = [Evaluation(run.id, int(f), float(r), 0.0, 10.0, float(s), EPISODES)
+    points = [Evaluation(run.id, int(f), float(r), float(return_std), 10.0, float(s), episodes or EPISODES)
               for f, r, s in zip(frames, returns, success)]
     if points:
         registry.add_evaluations(run.id, points)

@@ -8,7 +8,7 @@ length, cannot be averaged point by point: that is refused.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 
 import numpy as np
@@ -16,7 +16,7 @@ import pandas as pd
 
 from igx.errors import IgxError
 from igx.report import grid
-from igx.report.stats import auc_per_run, final_per_run
+from igx.report.stats import auc_per_run, final_per_run, final_window
 
 
 class ScheduleMismatch(IgxError):
@@ -36,6 +36,11 @@ class Cell:
     success: np.ndarray  # (seeds, points) success rate
     created_at: datetime  # the newest run's: breaks ties between groups
     notes: tuple[str, ...] = ()
+    return_std: np.ndarray | None = None  # (seeds, points) std of each evaluation's episode returns
+    episodes: np.ndarray | None = None  # (seeds, points) episodes behind each evaluation point
+    frames_total: int = 0  # the runs' frame budget (the largest of the group's, should they differ)
+    config: dict = field(default_factory=dict)  # the group's configuration, without the seed
+    departures: tuple[str, ...] = ()  # "key=value" where the configuration is not igx's default
 
     @property
     def label(self) -> str:
@@ -53,6 +58,35 @@ class Cell:
     def scores(self) -> np.ndarray:
         """What the environment is scored by: success rate on ViZDoom, return elsewhere."""
         return self.success if grid.uses_success_rate(self.env) else self.returns
+
+    @property
+    def schedule(self) -> tuple[int, ...]:
+        return tuple(int(f) for f in self.frames)
+
+    def episode_counts(self) -> tuple[int, ...]:
+        """The distinct episode counts of the cell's evaluation points."""
+        return () if self.episodes is None else tuple(sorted({int(e) for e in self.episodes.ravel()}))
+
+    def point_noise_var(self, success: bool) -> np.ndarray | None:
+        """(seeds, points): each evaluation's sampling variance of its mean from its episodes:
+        return_std^2 / episodes, or for a success rate p(1-p)/episodes with p = (k + 1) / (E + 2)
+        (a rate seen at 0 or 1 still has the noise of E episodes)."""
+        if self.episodes is None:
+            return None
+        episodes = np.maximum(self.episodes, 1.0)
+        if success:
+            rate = (self.success * episodes + 1.0) / (episodes + 2.0)
+            return rate * (1.0 - rate) / episodes
+        return np.square(self.return_std) / episodes
+
+    def noise_var(self, metric: str) -> np.ndarray | None:
+        """Each run's sampling variance of its `metric` score from its evaluation episodes: the
+        score averages w points, each a mean over `episodes` episodes, so var = mean(var_p) / w."""
+        point_var = self.point_noise_var(metric == "final_success")
+        if point_var is None:
+            return None
+        window = final_window(point_var.shape[1]) if metric.startswith("final") else point_var.shape[1]
+        return point_var[:, -window:].mean(axis=1) / window
 
     def final_returns(self) -> np.ndarray:
         return final_per_run(self.returns)
@@ -73,8 +107,9 @@ class Cell:
         return self.final_returns() / grid.agent_optimal_value(self.env)
 
 
-def build_cells(frame: pd.DataFrame) -> list[Cell]:
-    """Every (env, algo, group) of the frame as an aligned cell, in the paper's order."""
+def build_cells(frame: pd.DataFrame, configs: dict[str, dict] | None = None) -> list[Cell]:
+    """Every (env, algo, group) of the frame as an aligned cell, in the paper's order; `configs`
+    (group -> configuration) gives each cell its group's configuration."""
     if frame.empty:
         return []
     ordered = frame.sort_values(["env", "algo", "group", "seed", "run_id", "frames"], kind="stable")
@@ -82,11 +117,11 @@ def build_cells(frame: pd.DataFrame) -> list[Cell]:
     keys = ordered[["env", "algo", "group"]].to_numpy()
     starts = np.flatnonzero(np.r_[True, (keys[1:] != keys[:-1]).any(axis=1)])
     bounds = zip(starts, np.r_[starts[1:], len(ordered)])
-    cells = [align_group(ordered.iloc[begin:end]) for begin, end in bounds]
+    cells = [align_group(ordered.iloc[begin:end], configs or {}) for begin, end in bounds]
     return sorted(cells, key=lambda c: (grid.env_order(c.env), grid.algorithm_order(c.algo), c.group))
 
 
-def align_group(rows: pd.DataFrame) -> Cell:
+def align_group(rows: pd.DataFrame, configs: dict[str, dict]) -> Cell:
     """One group's runs (rows sorted by seed, run, frames) cut to their shortest common schedule;
     ScheduleMismatch if their evaluation frames differ."""
     run_ids = rows["run_id"].to_numpy()
@@ -106,6 +141,7 @@ def align_group(rows: pd.DataFrame) -> Cell:
                 "or drop one with `igx rm`")
     points = len(common)
     returns, success = rows["return_mean"].to_numpy(), rows["success_rate"].to_numpy()
+    spread, episodes = rows["return_std"].to_numpy(), rows["episodes"].to_numpy()
     heads = rows.iloc[starts]
     notes = ()
     longest = max(len(s) for s in schedules.values())
@@ -118,7 +154,10 @@ def align_group(rows: pd.DataFrame) -> Cell:
                 statuses=tuple(heads["status"]), frames=common.astype(np.int64),
                 returns=np.stack([returns[b:b + points] for b in starts]).astype(float),
                 success=np.stack([success[b:b + points] for b in starts]).astype(float),
-                created_at=heads["created_at"].max(), notes=notes)
+                created_at=heads["created_at"].max(), notes=notes,
+                return_std=np.stack([spread[b:b + points] for b in starts]).astype(float),
+                episodes=np.stack([episodes[b:b + points] for b in starts]).astype(float),
+                frames_total=int(heads["frames_total"].max()), config=dict(configs.get(first["group"], {})))
 
 
 def _show(schedule: np.ndarray, shown: int = 3) -> str:
@@ -126,27 +165,49 @@ def _show(schedule: np.ndarray, shown: int = 3) -> str:
     return f"{head}, ..." if len(schedule) > shown else head
 
 
-def primary_cells(cells: list[Cell]) -> tuple[dict[tuple[str, str], Cell], list[str]]:
-    """One cell per (env, algo) for aggregates and claims, with notes where there was a choice:
-    the group with the most seeds, then the most frames, then the newest."""
+def primary_cells(cells: list[Cell], named_groups: bool = False) -> tuple[dict[tuple[str, str], Cell], list[str]]:
+    """One cell per (env, algo) for aggregates and claims, with a note where there was a choice:
+    igx's default configuration first (unless the user named the groups), then the group run at
+    the paper's frame budget, then the most seeds, the most frames, the newest."""
     by_pair: dict[tuple[str, str], list[Cell]] = {}
     for cell in cells:
         by_pair.setdefault((cell.env, cell.algo), []).append(cell)
     chosen, notes = {}, []
     for pair, options in by_pair.items():
-        best = max(options, key=lambda c: (c.n_seeds, c.last_frame, c.created_at))
+        best = max(options, key=lambda c: preference(c, named_groups))
         chosen[pair] = best
         if len(options) > 1:
             others = ", ".join(c.group for c in options if c is not best)
+            why = ", ".join(reason for reason in choice_reasons(best, named_groups)) or "the most seeds and frames"
             notes.append(f"{pair[0]} x {pair[1]} has {len(options)} configuration groups; aggregates "
                          f"and claims use group {best.group} ({best.n_seeds} seeds, {best.last_frame} "
-                         f"frames), not {others}; pick one with --group")
+                         f"frames: {why}), not {others}; pick one with --group")
     return chosen, notes
+
+
+def at_paper_budget(cell: Cell) -> bool:
+    protocol = grid.paper_protocol(cell.env)
+    return protocol is not None and cell.frames_total == protocol[0]
+
+
+def preference(cell: Cell, named_groups: bool) -> tuple:
+    default = named_groups or not cell.departures
+    return (default, at_paper_budget(cell), cell.n_seeds, cell.last_frame, cell.created_at)
+
+
+def choice_reasons(cell: Cell, named_groups: bool) -> list[str]:
+    reasons = []
+    if not cell.departures and not named_groups:
+        reasons.append("default configuration")
+    if at_paper_budget(cell):
+        reasons.append("the paper's frame budget")
+    return reasons
 
 
 def protocol_notes(cells: list[Cell]) -> list[str]:
     """Where runs are shorter or fewer than the paper's (2^20 frames, 10 seeds on Minigrid; 2^21
-    and 3 on ViZDoom): one line per kind of shortfall, cells grouped by how far they got."""
+    and 3 on ViZDoom; 2^17 and 3 taken for the Section 4 examples, for which the paper gives none):
+    one line per kind of shortfall, cells grouped by how far they got."""
     shorter, fewer = [], []
     pairs = [(cell.env, cell.algo) for cell in cells]
     for cell in cells:
@@ -161,10 +222,11 @@ def protocol_notes(cells: list[Cell]) -> list[str]:
             fewer.append((label, cell.n_seeds))
     notes = []
     if shorter:
-        notes.append("shorter than the paper's runs (2^20 frames on Minigrid, 2^21 on ViZDoom): "
+        notes.append("shorter than the paper's runs (2^20 frames on Minigrid, 2^21 on ViZDoom, 2^17 taken "
+                     "for the Section 4 examples): "
                      + _grouped(shorter, len(cells), "frames"))
     if fewer:
-        notes.append("fewer seeds than the paper's (10 on Minigrid, 3 on ViZDoom): "
+        notes.append("fewer seeds than the paper's (10 on Minigrid, 3 on ViZDoom and the Section 4 examples): "
                      + _grouped(fewer, len(cells), "seeds"))
     return notes
 
@@ -180,7 +242,7 @@ def _grouped(items: list[tuple[str, int]], total: int, unit: str, shown: int = 6
             who = "every cell"
         else:
             who = ", ".join(labels[:shown]) + (f" and {len(labels) - shown} more" if len(labels) > shown else "")
-        parts.append(f"{value} {unit}: {who}")
+        parts.append(f"{value} {unit[:-1] if value == 1 and unit.endswith('s') else unit}: {who}")
     return "; ".join(parts)
 
 

@@ -16,7 +16,9 @@ from igx.report import grid
 from igx.report.cells import protocol_notes
 from igx.report.stats import Bootstrap
 from igx.report.summary import Comparison, bootstrap_json
-from igx.report.verdicts import ExactGap, NotAbove, Ordering, PartResult, Threshold, combine
+from igx.report.evidence import Gates, protocol_shortfall
+from igx.report.verdicts import ALPHA, INSUFFICIENT, Context, ExactGap, NotAbove, Ordering, PartResult, Threshold
+from igx.report.verdicts import combine, decide
 
 PPO, TD, OPD, OPDR, NDR = "ppo", "teacher_distill", "on_policy_distill", "on_policy_distill_r", "n_distill_r"
 EMR, ADVISOR, ELF, TDPPO = "expert_matching_r", "advisor", "elf", "teacher_distill_ppo"
@@ -137,9 +139,20 @@ CLAIMS: tuple[Claim, ...] = (
 class ClaimResult:
     id: str
     text: str
-    verdict: str
+    verdict: str  # one of verdicts.VERDICTS
     parts: list[PartResult]
     warnings: list[str] = field(default_factory=list)
+    reduced: str | None = None  # "3 seeds, 524288 frames": a verdict reached below the paper's protocol
+
+    @property
+    def verdict_text(self) -> str:
+        """The verdict as shown: 'supported (reduced: 3 seeds)' below the paper's full protocol."""
+        return f"{self.verdict} (reduced: {self.reduced})" if self.reduced else self.verdict
+
+    @property
+    def commands(self) -> list[str]:
+        """The `igx run` lines that would give its insufficient parts enough evidence."""
+        return list(dict.fromkeys(c for part in self.parts if part.verdict == INSUFFICIENT for c in part.commands))
 
     def counts(self) -> dict[str, int]:
         tally: dict[str, int] = {}
@@ -148,7 +161,8 @@ class ClaimResult:
         return tally
 
     def to_json(self) -> dict:
-        return {"id": self.id, "text": self.text, "verdict": self.verdict, "counts": self.counts(),
+        return {"id": self.id, "text": self.text, "verdict": self.verdict_text, "outcome": self.verdict,
+                "reduced": self.reduced, "counts": self.counts(), "commands": self.commands,
                 "parts": [p.to_json() for p in self.parts], "warnings": self.warnings}
 
 
@@ -157,21 +171,35 @@ class ClaimsReport:
     results: list[ClaimResult]
     bootstrap: Bootstrap
     notes: list[str]
+    gates: Gates = field(default_factory=Gates)
 
     def to_json(self) -> dict:
-        return {"bootstrap": bootstrap_json(self.bootstrap), "claims": [r.to_json() for r in self.results],
-                "notes": self.notes}
+        return {"bootstrap": bootstrap_json(self.bootstrap), "gates": self.gates.to_json(),
+                "family_wise_alpha": ALPHA, "method": METHOD,
+                "claims": [r.to_json() for r in self.results], "notes": self.notes}
 
 
-def evaluate_claims(comparison: Comparison) -> ClaimsReport:
+METHOD = ("each comparison: Student t over seeds with a skewness correction (Welch-type for a difference), "
+          "floored by evaluation-episode noise; a claim's comparisons: Holm-Bonferroni at family-wise 5% (an insufficient one counts "
+          "as p = 1)")
+
+
+def evaluate_claims(comparison: Comparison, gates: Gates | None = None) -> ClaimsReport:
     """Every claim against the comparison's cells (one group per (env, algo))."""
-    results = [evaluate_claim(claim, comparison) for claim in CLAIMS]
-    return ClaimsReport(results, comparison.bootstrap, list(comparison.notes))
+    gates = gates or Gates()
+    results = [evaluate_claim(claim, comparison, gates) for claim in CLAIMS]
+    return ClaimsReport(results, comparison.bootstrap, list(comparison.notes), gates)
 
 
-def evaluate_claim(claim: Claim, comparison: Comparison) -> ClaimResult:
+def evaluate_claim(claim: Claim, comparison: Comparison, gates: Gates | None = None) -> ClaimResult:
+    gates = gates or Gates()
     evidence = {pair: s for pair, s in comparison.primary.items() if pair[1] in grid.grid_algorithm_ids()}
-    parts = [part.evaluate(evidence, comparison.bootstrap) for part in claim.parts(comparison)]
-    used = {(c["env"], c["algo"]) for part in parts for c in part.cells}
-    warnings = protocol_notes([evidence[pair].cell for pair in sorted(used)])
-    return ClaimResult(claim.id, claim.text, combine(parts), parts, warnings)
+    context = Context(evidence, gates, comparison.bootstrap.level)
+    parts = [part.evaluate(context) for part in claim.parts(comparison)]
+    decide(parts)
+    verdict = combine(parts)
+    used = [cell for part in parts if part.verdict != INSUFFICIENT for cell in part.used]
+    reduced = protocol_shortfall(used) if verdict != INSUFFICIENT else None
+    cited = {(c["env"], c["algo"]) for part in parts for c in part.cells}
+    warnings = protocol_notes([evidence[pair].cell for pair in sorted(cited) if pair in evidence])
+    return ClaimResult(claim.id, claim.text, verdict, parts, warnings, reduced)

@@ -35,7 +35,8 @@ import numpy as np
 
 from igx.report import grid
 from igx.report.cells import Cell
-from igx.report.stats import Bootstrap, mean_samples, percentile_band
+from igx.report.intervals import cell_bounds
+from igx.report.stats import Bootstrap
 
 BANDS = ("ci", "std")
 BAND_ALPHA = 0.3  # the original plot_results.py
@@ -85,15 +86,19 @@ class Curve:
 
 
 def curve_of(cell: Cell, band: str, bootstrap: Bootstrap, label: str, linestyle: object = "-") -> Curve:
-    """The mean curve of a cell and its band: bootstrap interval of the mean, or mean +/- std."""
+    """The mean curve of a cell and its band: at each point the interval of the mean over seeds
+    that `igx compare` gives a cell (t over seeds, floored by the episodes' noise; none for one
+    seed), or the paper's mean +/- population std."""
     scores = cell.scores
     mean = scores.mean(axis=0)
     if band == "std":
         spread = scores.std(axis=0)  # population std (ddof 0), as the paper's band
         low, high = mean - spread, mean + spread
+    elif cell.n_seeds < 2:
+        low, high = mean, mean  # one seed: no interval to draw
     else:
-        samples = mean_samples(scores, bootstrap, "curve", cell.env, cell.algo, cell.group)
-        low, high = percentile_band(samples, bootstrap.level)
+        noise = cell.point_noise_var(grid.uses_success_rate(cell.env))
+        low, high = cell_bounds(scores.T, None if noise is None else noise.T, bootstrap.level)
     style = grid.algorithm_style(cell.algo)
     return Curve(cell.env, cell.algo, cell.group, label, style.color, linestyle, cell.frames,
                  mean, low, high, cell.n_seeds, style.marker)
@@ -124,8 +129,7 @@ def panel_curves(cells: list[Cell], band: str, bootstrap: Bootstrap) -> list[Cur
 def band_description(band: str, bootstrap: Bootstrap) -> str:
     if band == "std":
         return "band: +/- population std over seeds"
-    return (f"band: {bootstrap.level:.0%} bootstrap CI of the mean over seeds "
-            f"({bootstrap.resamples} resamples, seed {bootstrap.seed})")
+    return f"band: {bootstrap.level:.0%} CI of the mean over seeds (t, skew-corrected, floored by episode noise)"
 
 
 def frames_text(frames: int) -> str:

@@ -26,6 +26,7 @@ class Selection:
     runs_without_points: tuple[str, ...] = ()  # names of counted runs with no evaluation yet
     left_out: dict[str, int] = field(default_factory=dict)  # status -> runs not counted
     frames_at: int | None = None
+    configs: dict[str, dict] = field(default_factory=dict)  # group -> its configuration (without the seed)
 
     @property
     def empty(self) -> bool:
@@ -37,15 +38,17 @@ def counted_statuses(include_running: bool) -> tuple[str, ...]:
 
 
 def load_frame(registry, *, envs: list[str] | None = None, algos: list[str] | None = None,
-               group: str | None = None, include_running: bool = False,
+               groups: list[str] | None = None, include_running: bool = False,
                frames_at: int | None = None) -> Selection:
     """The tidy frame of the runs matching the filters (None: no filter).
 
     Finished runs count by default; `include_running` adds running, interrupted and lost ones.
+    `groups` keeps only those configuration groups.
     `frames_at` keeps only evaluation points at frames <= it.
     """
-    runs = registry.list_runs(env=_single(envs), algo=_single(algos), group=group, limit=None)
-    runs = [r for r in runs if (envs is None or r.env in envs) and (algos is None or r.algo in algos)]
+    runs = registry.list_runs(env=_single(envs), algo=_single(algos), group=_single(groups), limit=None)
+    runs = [r for r in runs if (envs is None or r.env in envs) and (algos is None or r.algo in algos)
+            and (groups is None or r.group in groups)]
     statuses = counted_statuses(include_running)
     counted = [r for r in runs if r.status in statuses]
     left_out = dict(Counter(r.status for r in runs if r.status not in statuses))
@@ -60,7 +63,8 @@ def load_frame(registry, *, envs: list[str] | None = None, algos: list[str] | No
     frame = pd.DataFrame.from_records(records, columns=list(COLUMNS))
     with_points = set(frame["run_id"]) if records else set()
     empty = tuple(sorted(r.name for r in counted if r.id not in with_points))
-    return Selection(frame, empty, left_out, frames_at)
+    configs = {r.group: {k: v for k, v in r.config.items() if k != "seed"} for r in counted}
+    return Selection(frame, empty, left_out, frames_at, configs)
 
 
 def _single(names: list[str] | None) -> str | None:

@@ -6,12 +6,15 @@ directly.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from igx.report import grid
 from igx.report.cells import Cell, build_cells, protocol_notes, selection_notes
 from igx.report.claims import ClaimsReport, evaluate_claims
+from igx.report.evidence import Gates, departures
 from igx.report.figure import build_figure2, figure2_gaps, figure_paths, fill_command, save_figure
 from igx.report.frame import load_frame
 from igx.report.stats import Bootstrap
@@ -20,29 +23,37 @@ from igx.report.summary import Comparison, summarise
 
 @dataclass(frozen=True)
 class Query:
-    """Which runs count: filters (None: all) and the frames cut-off."""
+    """Which runs count: filters (None: all) and the frames cut-off. `defaults(algo, env)` gives
+    igx's default configuration (the CLI passes `igx.agents.config`'s: `igx.report` never imports
+    `igx.agents`), so that cells run with other settings are told apart; None: not checked."""
 
     envs: list[str] | None = None
     algos: list[str] | None = None
-    group: str | None = None
+    groups: list[str] | None = None
     include_running: bool = False
     frames_at: int | None = None
+    defaults: Callable[[str, str], dict] | None = None
 
 
 def select_cells(registry, query: Query) -> tuple[list[Cell], list[str]]:
     """The aligned cells of the runs that count, and notes on what the selection left out."""
-    selection = load_frame(registry, envs=query.envs, algos=query.algos, group=query.group,
+    selection = load_frame(registry, envs=query.envs, algos=query.algos, groups=query.groups,
                            include_running=query.include_running, frames_at=query.frames_at)
-    return build_cells(selection.frame), selection_notes(selection)
+    cells = build_cells(selection.frame, selection.configs)
+    if query.defaults is not None:
+        cells = [dataclasses.replace(cell, departures=departures(cell.config, query.defaults(cell.algo, cell.env)))
+                 for cell in cells]
+    return cells, selection_notes(selection)
 
 
 def compare(registry, query: Query, bootstrap: Bootstrap) -> Comparison:
     cells, notes = select_cells(registry, query)
-    return summarise(cells, bootstrap, notes)
+    return summarise(cells, bootstrap, notes, named_groups=query.groups is not None)
 
 
-def judge_claims(registry, query: Query, bootstrap: Bootstrap) -> ClaimsReport:
-    return evaluate_claims(compare(registry, query, bootstrap))
+def judge_claims(registry, query: Query, bootstrap: Bootstrap, gates: Gates | None = None) -> ClaimsReport:
+    gates = dataclasses.replace(gates or Gates(), named_groups=query.groups is not None)
+    return evaluate_claims(compare(registry, query, bootstrap), gates)
 
 
 @dataclass
@@ -66,7 +77,7 @@ def figure_panels(query: Query) -> list[grid.EnvPanel]:
 def gap_commands(cells: list[Cell], panels: list[grid.EnvPanel], query: Query) -> tuple[list[str], list[str]]:
     """`igx run` lines for the grid's (env, algo) pairs without runs; a note for panels whose
     environment cannot be trained yet. One picked group has no gaps to speak of."""
-    if query.group is not None:
+    if query.groups is not None:
         return [], []
     algos = [a for a in grid.grid_algorithm_ids() if query.algos is None or a in query.algos]
     gaps = figure2_gaps(cells, panels, algos)

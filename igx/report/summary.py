@@ -15,16 +15,24 @@ import numpy as np
 
 from igx.report import grid
 from igx.report.cells import Cell, primary_cells, protocol_notes
-from igx.report.stats import Bootstrap, Interval, improvement_interval, iqm, mean_samples
+from igx.report.intervals import MeanEstimate, mean_estimate
+from igx.report.stats import Bootstrap, Interval, improvement_interval, iqm
 from igx.report.stats import optimality_gap, stratified_interval
 
 IMPROVER = "elf"  # the paper's method; the probability of improvement is ELF's over each baseline
 METRICS = ("final_return", "auc", "final_success")
+CELL_METHOD = ("Student t over seeds with Hall's skewness correction (Welch-type for differences), standard "
+               "error floored by the evaluation episodes' noise (return_std^2 / episodes)")
 
 
 @dataclass
 class CellSummary:
-    """A cell's per-run scores and the bootstrap distribution of their mean, per metric."""
+    """A cell's per-run scores and the t-based estimate of their mean, per metric.
+
+    Per-cell intervals are Student-t intervals over seeds (skew-corrected), floored by the
+    evaluation episodes' own noise (`igx.report.intervals`): a percentile bootstrap over 3 seeds
+    is about the range of the seeds and covers far less than its nominal 95%.
+    """
 
     cell: Cell
     bootstrap: Bootstrap
@@ -34,16 +42,14 @@ class CellSummary:
                 "final_success": self.cell.final_success}[metric]()
 
     @cached_property
-    def _samples(self) -> dict[str, np.ndarray]:
-        key = (self.cell.env, self.cell.algo, self.cell.group)
-        return {metric: mean_samples(self.per_run(metric), self.bootstrap, metric, *key) for metric in METRICS}
+    def _estimates(self) -> dict[str, MeanEstimate]:
+        return {metric: mean_estimate(self.per_run(metric), self.cell.noise_var(metric)) for metric in METRICS}
 
-    def samples(self, metric: str) -> np.ndarray:
-        """Bootstrap means (resamples,) of the metric over the cell's runs."""
-        return self._samples[metric]
+    def estimate(self, metric: str) -> MeanEstimate:
+        return self._estimates[metric]
 
     def interval(self, metric: str) -> Interval:
-        return self.bootstrap.interval(float(self.per_run(metric).mean()), self.samples(metric))
+        return self.estimate(metric).interval(self.bootstrap.level)
 
     def to_json(self) -> dict:
         cell = self.cell
@@ -99,13 +105,16 @@ class Comparison:
 
 def bootstrap_json(bootstrap: Bootstrap) -> dict:
     return {"resamples": bootstrap.resamples, "seed": bootstrap.seed, "level": bootstrap.level,
-            "method": "percentile interval, stratified bootstrap (runs resampled within each task)"}
+            "method": "percentile interval, stratified bootstrap (runs resampled within each task)",
+            "applies_to": "aggregates (IQM, optimality gap, probability of improvement) and figure bands",
+            "cell_method": CELL_METHOD}
 
 
-def summarise(cells: list[Cell], bootstrap: Bootstrap, notes: list[str] | None = None) -> Comparison:
+def summarise(cells: list[Cell], bootstrap: Bootstrap, notes: list[str] | None = None,
+              named_groups: bool = False) -> Comparison:
     """The whole comparison of `cells`; `notes` (about the selection) come first in its notes."""
     summaries = [CellSummary(cell, bootstrap) for cell in cells]
-    chosen, choice_notes = primary_cells(cells)
+    chosen, choice_notes = primary_cells(cells, named_groups)
     by_cell = {s.cell: s for s in summaries}
     primary = {pair: by_cell[cell] for pair, cell in chosen.items()}
     aggregates, aggregate_notes = aggregate_scores(list(chosen.values()), bootstrap)

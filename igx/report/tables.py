@@ -35,6 +35,11 @@ def bootstrap_caption(bootstrap: Bootstrap) -> str:
             f"{bootstrap.resamples} resamples, seed {bootstrap.seed}")
 
 
+def cells_caption(bootstrap: Bootstrap) -> str:
+    return (f"{bootstrap.level:.0%} CIs of the mean over seeds: Student t with a skewness correction, "
+            "standard error floored by the evaluation episodes' noise")
+
+
 def cell_label(summary, several_groups: set[tuple[str, str]]) -> str:
     """The algorithm's paper name, with its group hash where one (env, algo) has several groups."""
     cell = summary.cell
@@ -51,7 +56,8 @@ def comparison_tables(comparison: Comparison) -> list[TableModel]:
     metrics = [m for m in METRICS if m != "final_success"
                or any(grid.uses_success_rate(s.cell.env) for s in comparison.summaries)]
     cells = TableModel("environment x algorithm", ["env", "algo", "seeds", "frames",
-                                                     *(METRIC_TITLES[m] for m in metrics)], caption=caption)
+                                                     *(METRIC_TITLES[m] for m in metrics)],
+                       caption=cells_caption(comparison.bootstrap))
     for index, summary in enumerate(comparison.summaries):
         cell = summary.cell
         cells.rows.append([cell.env, cell_label(summary, several), str(cell.n_seeds), str(cell.last_frame),
@@ -157,7 +163,13 @@ def render_latex(tables: list[TableModel]) -> str:
     return "\n\n".join(parts) + "\n"
 
 
-VERDICT_STYLES = {"supported": "green", "contradicted": "red", "inconclusive": "yellow", "no data": "dim"}
+VERDICT_STYLES = {"supported": "green", "contradicted": "red", "inconclusive": "yellow",
+                  "insufficient evidence": "dim"}
+
+
+def verdict_style(text: str) -> str:
+    """The colour of a verdict cell ('supported (reduced: 3 seeds)' too); '' for other cells."""
+    return VERDICT_STYLES.get(text.split(" (", 1)[0], "")
 
 
 def render_rich(tables: list[TableModel]) -> list:
@@ -173,7 +185,7 @@ def render_rich(tables: list[TableModel]) -> list:
             left = column in ("env", "algo", "group", "P(X > Y)", "claim", "statement", "comparison", "evidence", "basis")
             table.add_column(column, justify="left" if left else "right", overflow="fold")
         for index, row in enumerate(model.rows):
-            table.add_row(*(Text(cell, style=VERDICT_STYLES.get(cell, "")) for cell in row),
+            table.add_row(*(Text(cell, style=verdict_style(cell)) for cell in row),
                           end_section=index in model.sections)
         rendered.append(table)
     return rendered

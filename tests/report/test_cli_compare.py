@@ -55,11 +55,13 @@ def test_table_json_has_cells_aggregates_and_improvements(filled):
     assert (elf["n_seeds"], elf["frames"], elf["points"]) == (3, FRAMES[-1], 10)
     assert elf["final_return"]["estimate"] == pytest.approx(0.5 + 0.1 + 0.18)  # last 1 of 10 points
     assert elf["auc"]["estimate"] == pytest.approx(0.5 + 0.1 + 0.09)
-    assert elf["final_return"]["resamples"] == 300 and elf["final_return"]["seed"] == 0
+    assert elf["final_return"]["resamples"] == 0  # a t interval over seeds: no resampling
     assert [a["algo"] for a in data["aggregates"]] == ["ppo", "elf"]
     assert data["improvements"][0]["baseline"] == "ppo" and data["improvements"][0]["probability"]["estimate"] == 1.0
-    assert data["bootstrap"] == {"resamples": 300, "seed": 0, "level": 0.95,
-                                 "method": "percentile interval, stratified bootstrap (runs resampled within each task)"}
+    assert {k: data["bootstrap"][k] for k in ("resamples", "seed", "level", "method")} == {
+        "resamples": 300, "seed": 0, "level": 0.95,
+        "method": "percentile interval, stratified bootstrap (runs resampled within each task)"}
+    assert "Student t" in data["bootstrap"]["cell_method"]
     assert any("fewer seeds" in note for note in data["notes"])
 
 
@@ -67,7 +69,8 @@ def test_bootstrap_seed_is_reproducible_and_printed(filled):
     first = igx_json("compare", "--bootstrap-seed", "5", "--resamples", "200")
     again = igx_json("compare", "--bootstrap-seed", "5", "--resamples", "200")
     other = igx_json("compare", "--bootstrap-seed", "6", "--resamples", "200")
-    assert first == again and first["cells"] != other["cells"]
+    assert first == again and first["aggregates"] != other["aggregates"]
+    assert first["cells"] == other["cells"]  # per-cell t intervals draw nothing
     table = igx("compare", "--resamples", "200", "--bootstrap-seed", "5")
     assert table.exit_code == 0 and "200 resamples, seed 5" in table.stdout
 
@@ -75,7 +78,8 @@ def test_bootstrap_seed_is_reproducible_and_printed(filled):
 def test_csv_markdown_and_latex(filled):
     rows = list(csv.DictReader(io.StringIO(igx("compare", "--csv", "--resamples", "100").stdout)))
     assert {r["table"] for r in rows} == {"cells", "aggregates", "improvements"}
-    assert all(r["resamples"] == "100" and r["bootstrap_seed"] == "0" for r in rows)
+    assert all(r["resamples"] == "100" and r["bootstrap_seed"] == "0" for r in rows if r["table"] != "cells")
+    assert all(r["resamples"] == "0" for r in rows if r["table"] == "cells")
     markdown = igx("compare", "--markdown", "--algo", "elf").stdout
     assert "| late_explore | ELF | 3 | 20480 |" in markdown and "PPO" not in markdown
     assert "2000 resamples, seed 0" in markdown and "- fewer seeds" in markdown
@@ -99,9 +103,17 @@ def test_figure_prints_paths_and_the_run_lines_for_gaps(filled, igx_home):
 def test_claims_json_and_table(filled):
     data = igx_json("compare", "--claims", "--resamples", "200")
     verdicts = {c["id"]: c["verdict"] for c in data["claims"]}
-    assert verdicts["G1"] == "supported" and verdicts["S1"] == "no data"
-    assert verdicts["M9"] == "inconclusive"  # ELF beats PPO; every other comparison lacks runs
-    assert igx("compare", "--claims").exit_code == 0
+    assert verdicts["G1"] == "supported" and verdicts["S1"] == "insufficient evidence"
+    assert verdicts["M9"] == "insufficient evidence"  # 3 seeds x 20480 frames: far below 2^19
+    table = igx("compare", "--claims")
+    assert table.exit_code == 0
+    lines = table.stdout.splitlines()
+    assert "igx run --algo elf --env late_explore --seeds 3 --frames 1048576" in lines  # one per line
+    assert "igx run --algo teacher_distill --env example_1 --seeds 3 --frames 131072" in lines
+    markdown = igx("compare", "--claims", "--markdown").stdout
+    assert "```bash\n# igx run lines" in markdown
+    latex = igx("compare", "--claims", "--latex")
+    assert "# igx run lines" not in latex.stdout and "igx run --algo elf --env late_explore" in latex.stderr
 
 
 @pytest.mark.parametrize("args, fragment", [
@@ -112,6 +124,8 @@ def test_claims_json_and_table(filled):
     (("--algo", "elx"), "unknown algorithm 'elx'"),
     (("--band", "iqr"), "--band"),
     (("--resamples", "0"), "--resamples must be at least 1"),
+    (("--claims", "--min-seeds", "1"), "--min-seeds must be at least 2"),
+    (("--claims", "--min-frames-fraction", "1.5"), "--min-frames-fraction must lie in [0, 1]"),
 ])
 def test_bad_options_are_one_line_errors(filled, args, fragment):
     result = igx("compare", *args)
@@ -145,7 +159,7 @@ def test_a_real_tiny_run_compares_draws_and_replays(igx_home, tmp_path):
                                             "--eval-every", "2048", "--set", "eval_episodes=32", "--jobs", "1"])
     assert trained.exit_code == 0, trained.output
     cell = igx_json("compare")["cells"][0]
-    assert (cell["env"], cell["algo"], cell["frames"], cell["points"], cell["n_seeds"]) == ("example_1", "ppo", 4096, 2, 1)
+    assert (cell["env"], cell["algo"], cell["frames"], cell["points"], cell["n_seeds"]) == ("example_1", "ppo", 4096, 3, 1)  # 0, 2048, 4096
     figure = igx("compare", "--figure", "2", "--env", "example_1", "--out", str(tmp_path / "one"))
     assert figure.exit_code == 0 and (tmp_path / "one.png").exists()
     gif = tmp_path / "replay.gif"

@@ -15,6 +15,7 @@ from igx.report.bench import add_run
 from igx.report.cells import Cell, build_cells
 from igx.report.figure import build_figure2, curve_of
 from igx.report.frame import load_frame
+from igx.report.intervals import mean_estimate
 from igx.report.pipeline import Query, figure2
 from igx.report.stats import Bootstrap
 from igx.runs.registry import Registry
@@ -110,6 +111,25 @@ def test_std_band_is_the_population_std_and_ci_band_contains_the_mean(registry):
     ci = curve_of(cell, "ci", BOOTSTRAP, "PPO")
     assert np.all(ci.low <= ci.mean + 1e-12) and np.all(ci.mean <= ci.high + 1e-12)
     assert ci.high[-1] - ci.low[-1] > 0 and ci.high[0] == ci.low[0] == 0.0
+
+
+def test_ci_band_is_the_cells_own_interval_at_every_point(igx_home):
+    """The band at a point is the interval `igx compare` gives the mean over seeds there (the same
+    t interval, floored by the episodes' noise), not a bootstrap of 3 seeds' range."""
+    with Registry() as registry:
+        for seed, top in enumerate([0.2, 0.4, 0.9]):
+            add_run(registry, env="late_explore", algo="ppo", seed=seed, frames=FRAMES[:2], returns=[0.1, top],
+                    return_std=0.3, episodes=64)
+        add_run(registry, env="open", algo="ppo", seed=0, frames=FRAMES[:2], returns=[0.1, 0.5])
+        selection = load_frame(registry)
+    cells = build_cells(selection.frame, selection.configs)
+    curve = curve_of(next(c for c in cells if c.env == "late_explore"), "ci", BOOTSTRAP, "PPO")
+    expected = mean_estimate(np.array([0.2, 0.4, 0.9]), np.full(3, 0.3 ** 2 / 64)).bounds(0.95)
+    assert (curve.low[1], curve.high[1]) == pytest.approx(expected)
+    first = mean_estimate(np.full(3, 0.1), np.full(3, 0.3 ** 2 / 64)).bounds(0.95)  # seeds agree: noise floor
+    assert (curve.low[0], curve.high[0]) == pytest.approx(first) and curve.high[0] > curve.low[0]
+    one_seed = curve_of(next(c for c in cells if c.env == "open"), "ci", BOOTSTRAP, "PPO")
+    assert np.array_equal(one_seed.low, one_seed.mean) and np.array_equal(one_seed.high, one_seed.mean)
 
 
 def test_figure2_saves_png_and_pdf_and_lists_the_gaps(registry, igx_home):

@@ -73,14 +73,28 @@ def test_groups_stay_apart_and_the_fullest_one_is_primary(registry):
     chosen, notes = primary_cells(cells)
     assert chosen[("open", "elf")].group == "g-many"
     assert "2 configuration groups" in notes[0] and "--group" in notes[0]
-    assert [c.group for c in build_cells(load_frame(registry, group="g-one").frame)] == ["g-one"]
+    assert [c.group for c in build_cells(load_frame(registry, groups=["g-one"]).frame)] == ["g-one"]
 
 
 def test_protocol_notes_say_shorter_and_fewer_than_the_paper(registry):
     add_run(registry, env="open", algo="ppo", seed=0, frames=FRAMES, returns=[0.5] * 4)
-    add_run(registry, env="example_1", algo="ppo", seed=0, frames=FRAMES, returns=[0.5] * 4)
+    for seed in range(3):  # the Section 4 examples: 3 seeds x 2^17 is the protocol taken as the paper's
+        add_run(registry, env="example_1", algo="ppo", seed=seed, frames=[2**16, 2**17], returns=[0.5] * 2)
+    add_run(registry, env="example_2", algo="ppo", seed=0, frames=FRAMES, returns=[0.5] * 4)
     notes = protocol_notes(build_cells(load_frame(registry).frame))
     assert len(notes) == 2
-    assert "shorter than the paper's" in notes[0] and "8192 frames" in notes[0] and "open x ppo" in notes[0]
-    assert "fewer seeds" in notes[1] and "1 seeds" in notes[1]
-    assert "example_1" not in " ".join(notes)  # the graph examples have no paper protocol
+    assert "shorter than the paper's" in notes[0] and "8192 frames: open x ppo, example_2 x ppo" in notes[0]
+    assert "fewer seeds" in notes[1] and "1 seed: open x ppo, example_2 x ppo" in notes[1]
+    assert "example_1" not in " ".join(notes)  # at its full protocol
+
+
+def test_a_cell_carries_its_configuration_and_evaluation_noise(registry):
+    add_run(registry, env="open", algo="ppo", seed=0, frames=FRAMES, returns=[0.5] * 4, return_std=0.4,
+            episodes=100, config={"lr": 5e-4}, frames_total=9000)
+    cell = build_cells(*(lambda s: (s.frame, s.configs))(load_frame(registry)))[0]
+    assert cell.config == {"algo": "ppo", "env": "open", "lr": 5e-4} and cell.frames_total == 9000
+    assert cell.episode_counts() == (100,)
+    # final = the last of 4 points: var 0.4^2 / 100; AUC averages 4 points: (0.16 / 100) / 4
+    assert cell.noise_var("final_return") == pytest.approx([0.0016])
+    assert cell.noise_var("auc") == pytest.approx([0.0004])
+    assert cell.noise_var("final_success") == pytest.approx([0.25 / 100])
