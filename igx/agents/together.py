@@ -14,6 +14,7 @@ import torch
 
 from igx.agents import stacked
 from igx.agents.batching import FlatBatches
+from igx.agents.diagnostics import UpdateStats, weights_by_name
 from igx.agents.group_rollout import SeedsForward, collect_seeds, stack_rows
 from igx.agents.rollout import EnvStep
 from igx.agents.terms import LOSS_TERMS, MinibatchView
@@ -35,6 +36,7 @@ def update_together(trainers: list[Trainer]) -> list[dict[str, float]]:
         for trainer, out, (state, rollout, (rewards, _, _)), learned in zip(trainers, metrics, column,
                                                                               learn(trainers, column)):
             learned.update(episode_metrics(rollout, rewards))
+            learned.update(rollout.diagnostics)
             prefix = f"{state.stream.name}/" if len(trainer.streams) > 1 else ""
             out.update({f"{prefix}{k}": v for k, v in learned.items()})
             trainer.frames += rollout.num_samples
@@ -189,6 +191,7 @@ def optimise_stacked(trainers: list[Trainer], column: list) -> list[dict[str, fl
     records = {key: torch.stack([flat(seed[key]) for seed in per_seed]) for key in per_seed[0]}
     coefficients = {t.name: float(config[t.coef]) for t in stream.losses}
     sums = {t.name: torch.zeros(len(trainers)) for t in stream.losses}
+    stats = UpdateStats()
     steps = 0
     precision = str(config.get("precision", "fp32"))
     batches = FlatBatches(rollouts[0].num_samples, int(config["minibatch_size"]))
@@ -207,24 +210,28 @@ def optimise_stacked(trainers: list[Trainer], column: list) -> list[dict[str, fl
             terms = {t.name: LOSS_TERMS[t.name](mb) for t in stream.losses}
             weights = {t.name: WEIGHTS[t.weight](mb, config) for t in stream.losses if t.weight}
             loss = weighted_loss(terms, coefficients, weights)  # (S,): one loss per seed
-            step_with(adam, params, loss, float(config["max_grad_norm"]))
+            norms = step_with(adam, params, loss, float(config["max_grad_norm"]))
             for name, term_values in terms.items():
                 sums[name] += term_values.detach().mean(dim=-1)
+            stats.minibatch(mb, terms, weights_by_name(stream.losses, weights), norms)
             steps += 1
     adam.write_back()
     stacked.write_back(networks, params)
-    return [{f"loss/{name}": float(total[s]) / max(steps, 1) for name, total in sums.items()}
+    diagnostics = stats.per_seed(len(trainers))
+    return [{**{f"loss/{name}": float(total[s]) / max(steps, 1) for name, total in sums.items()}, **diagnostics[s]}
             for s in range(len(trainers))]
 
 
-def step_with(adam: stacked.StackedAdam, params: stacked.Params, loss: torch.Tensor, max_norm: float) -> None:
+def step_with(adam: stacked.StackedAdam, params: stacked.Params, loss: torch.Tensor, max_norm: float) -> torch.Tensor:
     """Gradients of every seed's loss (seeds share no parameter, so one backward of the sum gives
-    each its own), clipped per seed, then Adam; parameters no loss term reaches keep no gradient."""
+    each its own), clipped per seed, then Adam; parameters no loss term reaches keep no gradient.
+    Returns each seed's gradient norm before clipping."""
     trainable = list(params.values())
     grads = torch.autograd.grad(loss.sum(), trainable, allow_unused=True)
     present = [g for g in grads if g is not None]
-    stacked.clip_grad_norms(present, max_norm)
+    norms = stacked.clip_grad_norms(present, max_norm)
     adam.step(list(grads))
+    return norms
 
 
 def stacked_peer(trainers: list[Trainer], peer_name: str | None):

@@ -16,6 +16,7 @@ import torch
 import environments
 from igx.agents import spec
 from igx.agents.batching import make_batches
+from igx.agents.diagnostics import UpdateStats, rollout_stats, weights_by_name
 from igx.agents.evaluate import EvalResult, evaluate
 from igx.agents.gae import compute_gae
 from igx.agents.nets import ActorCritic, build_network
@@ -131,10 +132,12 @@ class Trainer:
                 state.collector.policy.observe_peer_episodes(by_network[state.stream.peer].episode_lengths)
 
     def rollout_view(self, state: StreamState, rollout: Rollout) -> RolloutView:
+        """What the reward terms read; the peer's values are computed once, on first use (before
+        any network of this update learns) and kept for the diagnostics."""
         peer = self.networks.get(state.stream.peer)
         return RolloutView(env_rewards=rollout.env_rewards, actions=rollout.actions, expert=rollout.expert,
                            expert_log_prob=rollout.expert_log_prob, terminated=rollout.terminated,
-                           peer_values=(lambda: state_values(peer, rollout)) if peer is not None else None)
+                           peer_values=once(lambda: state_values(peer, rollout)) if peer is not None else None)
 
     def advantages(self, state: StreamState, rollout: Rollout):
         """Shaped rewards, GAE advantages (own-step excluded terms removed) and value targets."""
@@ -145,6 +148,8 @@ class Trainer:
         if state.stream.immediate_excluded:  # N-Distill: -H_{t+1} + r_t, the step's own CE taken out
             advantages = advantages - weighted_rewards(view, state.stream.rewards, self.config,
                                                        names=state.stream.immediate_excluded)
+        rollout.diagnostics = rollout_stats(view, state.stream.rewards, rollout.values, advantages,
+                                            state.collector.policy)
         return rewards, advantages, rollout.values + advantages
 
     def optimise(self, state: StreamState, rollout: Rollout, advantages, returns) -> dict[str, float]:
@@ -155,6 +160,7 @@ class Trainer:
         losses = state.stream.losses
         coefficients = {t.name: float(self.config[t.coef]) for t in losses}
         sums = {t.name: 0.0 for t in losses}
+        stats = UpdateStats()
         batches = make_batches(network, rollout, int(self.config["minibatch_size"]), int(self.config.get("recurrence", 1)))
         steps = 0
         for _ in range(int(self.config["epochs"])):
@@ -168,12 +174,13 @@ class Trainer:
                 loss = weighted_loss(terms, coefficients, weights)
                 state.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                torch.nn.utils.clip_grad_norm_(network.parameters(), float(self.config["max_grad_norm"]))
+                norm = torch.nn.utils.clip_grad_norm_(network.parameters(), float(self.config["max_grad_norm"]))
                 state.optimizer.step()
                 for name, term_values in terms.items():
                     sums[name] += float(term_values.detach().mean())
+                stats.minibatch(mb, terms, weights_by_name(losses, weights), norm)
                 steps += 1
-        return {f"loss/{name}": total / max(steps, 1) for name, total in sums.items()}
+        return {**{f"loss/{name}": total / max(steps, 1) for name, total in sums.items()}, **stats.per_seed(1)[0]}
 
     def evaluate(self) -> EvalResult:
         return evaluate(self.deployed, self.eval_env, self.eval_generator, self.frames,
@@ -219,6 +226,18 @@ def minibatch_records(rollout: Rollout, advantages: torch.Tensor, returns: torch
     return {"actions": rollout.actions, "expert": rollout.expert, "old_log_prob": rollout.log_probs,
             "old_values": rollout.values, "advantages": advantages, "returns": returns,
             "controlled": rollout.controlled}
+
+
+def once(compute):
+    """`compute`, called at most once: later calls return the first result."""
+    cache: list = []
+
+    def cached():
+        if not cache:
+            cache.append(compute())
+        return cache[0]
+
+    return cached
 
 
 def close_env(env) -> None:

@@ -82,7 +82,21 @@ def show_json(registry, run) -> dict:
         "error": run.error,
         "events": [{"status": e.status, "at": output_iso(e.at), "message": e.message} for e in registry.events(run.id)],
         "evaluations": [e.to_json() for e in registry.evaluations(run.id)],
+        "metrics": metric_summary(registry.metrics(run.id)),
     }
+
+
+def metric_summary(rows: list[tuple[str, int, float]]) -> dict:
+    """key -> {frames, last, min, max, updates} over a run's training metrics (losses, episode
+    statistics, the `diag/` diagnostics of igx.agents.diagnostics)."""
+    summary: dict[str, dict] = {}
+    for key, frames, value in rows:  # ordered by key, then frames
+        entry = summary.setdefault(key, {"frames": frames, "last": value, "min": value, "max": value, "updates": 0})
+        entry.update(frames=frames, last=value, updates=entry["updates"] + 1)
+        if value == value:  # NaN is neither a minimum nor a maximum
+            entry["min"] = value if entry["min"] != entry["min"] else min(entry["min"], value)
+            entry["max"] = value if entry["max"] != entry["max"] else max(entry["max"], value)
+    return summary
 
 
 def output_iso(moment):
@@ -93,11 +107,17 @@ def output_iso(moment):
 
 def show_command(
     run_id: str = typer.Argument(..., help="Run id or unique prefix."),
+    metric: Optional[str] = typer.Option(None, "--metric", help="Print this training metric's every update (frames, value), e.g. explorer/diag/approx_kl."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    """Show one run: resolved config, status history, process, checkpoint, log and evaluations."""
+    """Show one run: resolved config, status history, process, checkpoint, log, evaluations and
+    its training metrics (losses, episode statistics, per-update diagnostics such as PPO's
+    approximate KL, clip fraction, gradient norm, ELF's gate share and switching horizon)."""
     registry = open_registry_for_reading()
     run = registry.get(run_id)
+    if metric is not None:
+        print_metric_series(registry, run, metric, as_json)
+        return
     data = show_json(registry, run)
     if as_json:
         output.print_json(data)
@@ -117,6 +137,33 @@ def show_command(
         events.add_row(styled(event["status"]), event["at"] or "-", escape(event["message"] or ""))
     console.print(events)
     console.print(evaluations_table(data["evaluations"]))
+    console.print(metrics_table(data["metrics"]))
+
+
+def metrics_table(summary: dict) -> Table | str:
+    if not summary:
+        return "no training metrics yet"
+    table = Table("metric", "last", "min", "max", "at frames", title=f"training metrics ({len(summary)})",
+                  title_justify="left", box=None)
+    for key in sorted(summary):
+        entry = summary[key]
+        table.add_row(escape(key), *(f"{entry[k]:.4g}" for k in ("last", "min", "max")), str(entry["frames"]))
+    return table
+
+
+def print_metric_series(registry, run, metric: str, as_json: bool) -> None:
+    """One metric's every recorded update; an unknown key names the keys the run has."""
+    rows = registry.metrics(run.id, metric)
+    if not rows:
+        known = sorted({key for key, _, _ in registry.metrics(run.id)})
+        raise ConfigError(f"run {run.name} has no metric {metric!r}; its metrics: {', '.join(known) or 'none yet'}")
+    if as_json:
+        output.print_json({"run": run.id, "metric": metric, "points": [[frames, value] for _, frames, value in rows]})
+        return
+    table = Table("frames", metric, title=f"{run.name}: {metric}", title_justify="left", box=None)
+    for _, frames, value in rows:
+        table.add_row(str(frames), f"{value:.6g}")
+    output.stdout.print(table)
 
 
 def key_value_table(title: str, values: dict) -> Table:
