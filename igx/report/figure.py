@@ -224,7 +224,8 @@ def build_figure2(cells: list[Cell], *, band: str = "ci", bootstrap: Bootstrap |
     width = LEFT_INCHES + columns * PANEL_WIDTH_INCHES + (columns - 1) * column_gap + RIGHT_INCHES
     figure.set_size_inches(width, figure.get_figheight())
     legend_height = add_shared_legend(figure, axes[:len(panels)])
-    title = title_text(band, bootstrap, reduced_protocol_text(cells, panels), width)
+    title = title_text(band, bootstrap, reduced_protocol_text(cells, panels), width,
+                       {panel.family for panel in panels})
     title_lines = title.count("\n") + 1
     top = TITLE_TOP_INCHES + TITLE_LINE_INCHES * title_lines + PANEL_HEADER_INCHES
     bottom = BOTTOM_INCHES + (legend_height + LEGEND_GAP_INCHES if legend_height else 0.0)
@@ -237,9 +238,17 @@ def build_figure2(cells: list[Cell], *, band: str = "ci", bootstrap: Bootstrap |
     return figure
 
 
-def title_text(band: str, bootstrap: Bootstrap, reduced: str | None, width_inches: float) -> str:
-    """The figure's title, each line wrapped to the figure's width."""
-    lines = ["Figure 2: mean evaluation return against training frames", band_description(band, bootstrap)]
+def title_text(band: str, bootstrap: Bootstrap, reduced: str | None, width_inches: float,
+               families: set[str] = frozenset()) -> str:
+    """The figure's title, each line wrapped to the figure's width; what the y axes show (ViZDoom
+    panels show the success rate)."""
+    if families == {grid.VIZDOOM}:
+        measure = "success rate"
+    elif grid.VIZDOOM in families:
+        measure = "mean evaluation return (ViZDoom: success rate)"
+    else:
+        measure = "mean evaluation return"
+    lines = [f"Figure 2: {measure} against training frames", band_description(band, bootstrap)]
     if reduced:
         lines.append(reduced)
     chars = max(30, int(width_inches * TITLE_CHARS_PER_INCH))

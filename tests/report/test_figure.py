@@ -308,3 +308,15 @@ def test_a_figure_of_few_panels_is_sized_to_them(registry, envs):
     assert title_box.y0 >= max(ax.get_tightbbox(renderer).y1 for ax in axes)
     for evidence in [t for ax in axes for t in ax.texts if str(t.get_gid()).startswith("evidence:")]:
         assert evidence.get_window_extent(renderer).y1 <= evidence.axes.title.get_window_extent(renderer).y0 + 1
+
+
+def test_the_title_names_what_the_panels_show(registry):
+    def title(figure):  # one line however the title wrapped
+        return " ".join(figure._suptitle.get_text().split())
+
+    assert "mean evaluation return (ViZDoom: success rate) against training frames" in title(figure_of(registry))
+    rooms = build_figure2([], bootstrap=BOOTSTRAP, panels=[grid.env_panel("monster_room_1")])
+    assert title(rooms).startswith("Figure 2: success rate against training frames")
+    maps = build_figure2([], bootstrap=BOOTSTRAP, panels=[grid.env_panel("open")])
+    assert title(maps).startswith("Figure 2: mean evaluation return against training frames")
+
