@@ -206,6 +206,8 @@ def test_vizdoom_follows_the_same_schedule():
 
 
 # -- a real worker SIGKILLed between the frame-0 evaluation and the next -----------------------------
+@pytest.mark.slow  # a real worker killed and resumed beside its twin: ~15 s idle, the fault suite's kind
+@pytest.mark.faults
 def test_a_worker_killed_after_the_frame_0_evaluation_resumes_to_its_twins_rows(tmp_path, monkeypatch):
     overrides = {"frames": 8192, "eval_every": 4096, "eval_episodes": 16}  # 4 updates: one checkpoint, at the end
     monkeypatch.setenv("IGX_HOME", str(tmp_path))  # enqueue sets IGX_HOME; monkeypatch puts it back
