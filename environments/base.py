@@ -75,7 +75,8 @@ class EnvInfo:
     v_agent_optimal: float | None  # agent-optimal upper bound (full memory); exact on graph examples
     aliases: tuple[str, ...] = field(default=())  # other gymnasium ids accepted for this env
     # ViZDoom has no exact values: the expert's measured success rate (Monte-Carlo) and its 95%
-    # interval are the reference instead (decisions.md "Aggregation").
+    # interval are the reference instead (docs/decisions.md "ViZDoom's reference line is the
+    # expert's measured success").
     expert_success_rate: float | None = None
     expert_success_interval: tuple[float, float] | None = None
 

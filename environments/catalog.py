@@ -3,7 +3,8 @@
 Listing is instant: the exact reference values are stored below as constants (computed by
 ``environments.exact``; ``tests/environments/test_catalog.py`` recomputes each one and fails if a
 constant drifts by more than 1e-6), and no environment is built until ``make_vec`` is called.
-ViZDoom rooms join the list in a later issue.
+The ViZDoom rooms (``environments.vizdoom``) are listed with the expert's measured success rate
+instead of exact values.
 """
 
 from __future__ import annotations

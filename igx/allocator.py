@@ -3,10 +3,10 @@
 Every minibatch step allocates and frees the same few-MB tensors (a stacked layer's bf16 casts,
 its gradients, activations). By default glibc serves blocks over its mmap threshold from fresh
 mappings and hands the heap's free top back to the kernel past its trim threshold, so such a
-block is page-faulted in again on every step. Raising both keeps them: a stacked 256x256 layer's
-bf16 forward and backward took 2.9 ms instead of 4.3-5.7 ms, and 10 seeds of PPO trained 3-12%
-faster in bf16 (fp32: no change) in A/B runs, with the same peak RSS (~450 MiB).
+block is page-faulted in again on every step. Raising both keeps them for reuse, which matters
+most to bf16 updates (`igx bench` measures training with the setting, as workers run).
 Arithmetic is untouched: where memory comes from changes no result.
+tests/runs/test_allocator.py checks that a freed 4 MB block comes back from the heap once set.
 """
 
 from __future__ import annotations

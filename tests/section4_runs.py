@@ -46,7 +46,8 @@ MARGIN = 0.05  # "reaches V*_L": within 0.05 of it (the Section 4 claims as igx 
 SEED_SLACK = 0.05
 LEVEL = 0.95
 
-# Section 4's claims (paper-claims.md S1-S4), as (section, environment, algorithm). Every
+# Section 4's claims (S1-S4 of docs/reference.md "The paper's claims"), as (section, environment,
+# algorithm). Every
 # "falls short" is paired with the algorithm that reaches on the same environment: the shortfall
 # is the algorithm's only where the environment can be learned under the same protocol.
 REACHING_CLAIMS = [

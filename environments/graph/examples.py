@@ -1,7 +1,7 @@
 """The four toy graphs of the paper (Figure 1, Examples I-III; Appendix E, Example IV), as data.
 
-The paper only draws them; the rules igx gives them (``shared/spec/decisions.md``, "The toy examples
-of Section 4 (Figure 1) and Appendix E, as exact environments") are:
+The paper only draws them; the rules igx gives them (docs/decisions.md "The Section 4 examples as
+exact environments") are:
 
 * the agent starts at node A (index 0) knowing nothing of a hidden ``X ~ Uniform{0, 1}``;
 * action ``i`` takes the i-th listed successor; a node with fewer successors leaves the agent where
@@ -151,7 +151,8 @@ def _example(
     )
 
 
-# The edge lists and reveals of decisions.md's table, in successor order.
+# The edge lists and reveals of the table in docs/decisions.md "The Section 4 examples as exact
+# environments", in successor order.
 EXAMPLES: dict[str, GraphExample] = {
     example.id: example
     for example in (

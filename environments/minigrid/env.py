@@ -3,7 +3,7 @@
 The agent must walk to the door whose colour matches the balls and say ``done``. Only the privileged
 expert knows the goal colour from the start; the agent learns it by seeing a ball.
 
-Rules (``original-implementation.md`` §1.1, with igx's corrections from ``decisions.md``):
+Rules (docs/reference.md "Minigrid rules", with igx's departures from docs/decisions.md):
 
 * 7 Minigrid actions: left, right, forward, pickup, drop, toggle, done. Pickup and drop work as in
   Minigrid (a ball can be carried, and dropped into an empty front cell).

@@ -1,7 +1,8 @@
 """The random draws that start an episode, shared by the gymnasium env and the vectorised env.
 
 Both paths call ``draw_episode`` with the env's own generator, so the same seed gives the same
-episode on both. Departure from the original (``decisions.md``, "Environments and randomness"): the
+episode on both. Departure from the original (docs/decisions.md "An episode's start is drawn after
+seeding"): the
 original drew the goal colour *before* seeding (so ``reset(seed)`` was not deterministic on the first
 reset) and placed the agent with Minigrid's ``place_agent`` rejection sampler; igx draws everything
 after seeding, in this fixed order, with these exact numpy calls::

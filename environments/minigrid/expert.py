@@ -1,6 +1,7 @@
 """The privileged expert of the Minigrid maps: a breadth-first search over poses (x, y, dir).
 
-Rules (``original-implementation.md`` §1.1, kept exactly by igx so labels match the original):
+Rules (docs/reference.md "Minigrid rules", kept exactly by igx so labels match the original;
+docs/decisions.md "The Minigrid expert is the original's search"):
 
 * the search starts from the agent's current pose; the queue is FIFO; a pose is closed when it is
   dequeued (so duplicates may wait in the queue and are skipped when dequeued again);

@@ -1,8 +1,9 @@
 """The eight Minigrid maps of the paper, as plain data.
 
-These are the maps the original code actually instantiated (``original-implementation.md`` §1.2,
+These are the maps the original code actually instantiated (docs/reference.md "Minigrid maps",
 printed from the running environments), not the maps drawn in its docstrings. Two of those
-docstrings are wrong and igx follows the code (``decisions.md``, "Maps"):
+docstrings are wrong and igx follows the code (docs/decisions.md "The maps are the ones the
+original code built"):
 
 * Late Explore: the blue door is at (7, 3) and the red door at (7, 5) (the docstring swaps them).
 * Open: there is no wall at the centre (4, 4), and the start region is all 9 cells of
@@ -24,7 +25,7 @@ ColoredCell = tuple[int, int, str]  # (x, y, colour name as in minigrid.core.con
 
 GOAL_COLORS = ("red", "blue")  # index drawn at reset: 0 = red goal, 1 = blue goal
 
-# Characters of the text rendering (original-implementation.md §1.2 legend).
+# Characters of the text rendering (the legend of docs/reference.md "Minigrid maps").
 WALL_CHARS = {"grey": "#", "green": "g", "yellow": "y", "purple": "p", "blue": "b", "red": "r"}
 BALL_CHAR, RED_DOOR_CHAR, BLUE_DOOR_CHAR, START_CHAR, FLOOR_CHAR = "O", "R", "B", "@", "."
 
@@ -87,10 +88,10 @@ class MapSpec:
         return ["".join(row) for row in rows]
 
     def text(self, coordinates: bool = True) -> str:
-        """The map as in ``original-implementation.md`` §1.2.
+        """The map as docs/reference.md "Minigrid maps" draws it.
 
         With ``coordinates`` a header ``   x 0123...`` and a ``y<row>   `` prefix on every row are added,
-        exactly as the spec prints Single Branch (the other spec blocks omit only the header line).
+        as the original's printout of Single Branch has them.
         """
         rows = self.char_rows()
         if not coordinates:

@@ -1,4 +1,4 @@
-"""Pictures and text of the maps: the ASCII of the spec, a Figure-3 style PNG, the expert's plan.
+"""Pictures and text of the maps: the ASCII of docs/reference.md, a Figure-3 style PNG, the expert's plan.
 
 matplotlib is imported only inside ``save_map_png``.
 """
@@ -18,7 +18,7 @@ NORTH = 3  # the original's inset diagrams turn the agent to face north before r
 
 
 def map_text(map_id: str, coordinates: bool = True) -> str:
-    """The map as the ASCII of ``original-implementation.md`` §1.2 (legend in ``maps.py``)."""
+    """The map as the ASCII of docs/reference.md "Minigrid maps" (legend in ``maps.py``)."""
     return get_map(map_id).text(coordinates=coordinates)
 
 

@@ -1,7 +1,8 @@
 """Env steps per second of ``VizdoomVecEnv`` in one process: ``python -m environments.vizdoom.bench``.
 
 For N = 1 and N = 16 engines, unpinned and pinned. Pinned means this process and every engine run
-on one core (the first core this process may use), as ``vizdoom-recipe.md`` §1 measured best:
+on one core (the first core this process may use), which is fastest (docs/reference.md "Running
+ViZDoom headless and fast"):
 an engine is a child process that takes turns with Python over IPC, so one core does all the work
 and the figure is steps/s per core. Unpinned, the OS may spread Python and the engines over
 several cores; the figure is then steps/s of the process, not per core.

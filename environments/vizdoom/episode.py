@@ -8,7 +8,8 @@ episode by replaying it.
 Monster side and engine seed (``EpisodeStart``) are drawn at each episode start from the env's own
 ``numpy.random.Generator``: first the side (``integers(2)``: 0 is the original's map "a", 1 map
 "b", each with probability 1/2), then the engine seed (``integers(2**31)``). Departure: the
-original drew the side from Python's global RNG, shared by forked workers (``decisions.md``).
+original drew the side from Python's global RNG, shared by forked workers (docs/decisions.md
+"Every environment owns its random generator").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The waypoint expert (the original's ``Waypointer``, ``original-implementation.md`` §5.4).
+"""The waypoint expert (the original's ``Waypointer``, docs/reference.md "Waypoint expert").
 
 The expert knows the monster's side: it follows that side's vertex list (``layouts.py``). It only
 needs the player's position and heading, so it is plain Python and is exercised without ViZDoom.

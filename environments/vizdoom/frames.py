@@ -3,7 +3,8 @@
 As the original's ``ProcessFrame``, with PIL: bilinear resize to 84x84 and the "L" conversion
 (ITU-R 601-2 luma). Departures: the conversion to gray comes before the resize (the original
 resized the RGB frame first); both steps are linear, so the two orders differ only by rounding, at
-most 1 gray level, and this one costs a third less (about 0.2 ms instead of 0.3 ms a frame). The
+most 1 gray level, and converting the small image is the cheaper order (docs/decisions.md "The
+agent's ViZDoom image"). The
 image stays ``uint8`` (0..255) to keep rollout memory low; the network divides by 255 (the
 original stored float32 in [0, 1]). A finished episode has
 no screen (ViZDoom's ``get_state()`` is None after death or exit): its image is all zeros, as the

@@ -3,13 +3,14 @@
 This is the only module that imports ``vizdoom`` (lazily, inside ``DoomRoom.__init__``), so the rest
 of ``environments.vizdoom`` loads without it.
 
-Configuration: the original's cfg (``original-implementation.md`` §5.2) as settled by
-``decisions.md``: 320x240 RGB24 (the original's gym wrapper forced RGB), HUD and weapon rendered,
-no crosshair, decals or particles, no sound, hidden window, synchronous PLAYER mode, skill 5,
-episode start after 14 tics, buttons MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, USE (actions 0..3), each
-action held for 8 tics. Departures: the engine has no timeout (igx counts the 72 agent steps
-itself, so a step limit never races the engine), and the engine's living reward and death
-penalty are not set (igx computes every reward; the original used them only to detect death).
+Configuration: the original's cfg (docs/reference.md "ViZDoom engine settings"): 320x240 RGB24
+(the original's gym wrapper forced RGB), HUD and weapon rendered, no crosshair, decals or
+particles, no sound, hidden window, synchronous PLAYER mode, skill 5, episode start after 14 tics,
+buttons MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, USE (actions 0..3), each action held for 8 tics.
+Departures: the engine has no timeout (igx counts the 72 agent steps itself, so a step limit never
+races the engine: docs/decisions.md "An exit at any step pays +2"), and the engine's living reward
+and death penalty are not set (igx computes every reward; the original used them only to detect
+death).
 
 The engine writes its ``_vizdoom.ini`` and an empty ``_vizdoom/`` folder next to the cached WADs
 instead of into the working directory: the config path is set, and the engine process is started
@@ -57,8 +58,8 @@ class Reading:
 class DoomRoom:
     """A ``vizdoom.DoomGame`` on one WAD. ``engine_core`` pins the engine process to that CPU core.
 
-    Pinning (``vizdoom-recipe.md`` §1, Throughput): the engine is a child process taking turns
-    with Python over IPC, and a step is fastest when both run on one core. The engine inherits the
+    Pinning (docs/reference.md "Running ViZDoom headless and fast"): the engine is a child
+    process taking turns with Python over IPC, and a step is fastest when both run on one core. The engine inherits the
     affinity at ``init()``; this process's own affinity is set to ``{engine_core}`` for the call
     and restored afterwards, so only the engine stays pinned unless the caller pins itself too.
     """

@@ -62,7 +62,7 @@ class Pose:
 
 @dataclass(frozen=True)
 class Waypoint:
-    """One vertex of the original's Waypointer (``original-implementation.md`` §5.4).
+    """One vertex of the original's Waypointer (docs/reference.md "Waypoint expert").
 
     ``target`` names the waypoint the expert heads for while this one is the nearest; ``use`` asks
     for USE (door or exit switch) once the heading is right; ``bad_door`` marks the monster-side door.
@@ -135,5 +135,5 @@ def point_in_outline(point: Point, outline: tuple[Point, ...]) -> bool:
 
 
 def mirror_x_waypoints(waypoints: tuple[Waypoint, ...]) -> tuple[Waypoint, ...]:
-    """The same vertex list with every x negated (Monster Room 1's map b, §5.4)."""
+    """The same vertex list with every x negated (Monster Room 1's map b)."""
     return tuple(replace(w, position=(-w.position[0], w.position[1])) for w in waypoints)

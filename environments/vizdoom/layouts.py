@@ -1,4 +1,4 @@
-"""The two Monster Rooms of the paper, written as geometry (``original-implementation.md`` §5.3, §5.4).
+"""The two Monster Rooms of the paper, written as geometry (docs/reference.md "ViZDoom rooms").
 
 The original maps were drawn in SLADE3; igx describes them in code. Positions that matter to the
 task are the original's: start poses, monster poses, door faces, exit-switch walls, window walls
@@ -14,11 +14,12 @@ and every expert waypoint. Departures, all forced by building the maps from simp
   (AQBRIK02) is a chamfer from (-64, 192) to (-32, 160) between the two door faces.
 * Window sectors have floor 32 and ceiling 96 as in the original; their lines carry
   ``blocking``, ``blocksight`` and ``blockprojectiles`` (the original's "block everything"),
-  which the recipe verified keeps the Cyberdemon from waking, or firing, through a window.
+  which keeps the Cyberdemon from waking, or firing, through a window (docs/decisions.md "Windows
+  block sight and rockets").
 * Doors are Door_Open (special 12) at speed 16 instead of Door_LockedRaise (13) at speed 64 with
-  delay 0 (``decisions.md``: doors stay open).
-* Wall textures not named in §5.3 are igx's choice (STARTAN3 rooms, BIGDOOR2 door faces,
-  DOORTRAK door tracks; light level 224 everywhere); the named ones (AQBRIK02, A-POIS, A-CAMO2,
+  delay 0 (docs/decisions.md "Doors stay open").
+* Wall textures not named in docs/reference.md "ViZDoom rooms" are igx's choice (STARTAN3
+  rooms, BIGDOOR2 door faces, DOORTRAK door tracks; light level 224 everywhere); the named ones (AQBRIK02, A-POIS, A-CAMO2,
   A-CAMO4, A-ASKIN4, A-ROCK, BIGMURAL, SW1COMM, SW1BRIK, MFLR8_1) are the original's, all present
   in freedoom2.
 """

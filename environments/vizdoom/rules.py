@@ -1,14 +1,15 @@
-"""Rewards and early termination (``original-implementation.md`` §5.5, as settled by ``decisions.md``).
+"""Rewards and early termination (docs/reference.md "ViZDoom rewards and endings", with the
+departures of docs/decisions.md).
 
 Per step, in this order:
 
 1. **death** (the engine says the player is dead, or health fell below its start value): -2,
-   terminated. ``decisions.md``: any health loss is death; the WAD's 1000-damage rocket makes the
-   engine agree. (The original tested the engine's death penalty or HITS_TAKEN, which the recipe
-   found unreliable with such rockets.)
+   terminated. Any health loss is death; the WAD's 1000-damage rocket makes the engine agree
+   (docs/decisions.md "One hit kills"). (The original tested the engine's death penalty or
+   HITS_TAKEN, which are unreliable with such rockets.)
 2. **exit** (the engine ended the episode and the player is alive; the engine has no timeout):
-   +2, terminated, a success. Departure (``decisions.md``): an exit at any step pays +2; the
-   original paid 0 after step 68.
+   +2, terminated, a success. Departure (docs/decisions.md "An exit at any step pays +2"): an
+   exit at any step pays +2; the original paid 0 after step 68.
 3. **early stop**, the first matching rule: (a) the last three actions are L, R, L; (b) R, L, R;
    (c) the last two are USE, USE, unless the nearest waypoint is flagged use or bad_door; (d) the
    action is FORWARD, a previous position exists (the spawn position does not count) and the

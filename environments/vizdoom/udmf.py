@@ -1,6 +1,6 @@
 """A ``Layout`` as a UDMF map (namespace ``zdoom``): vertices, linedefs, sidedefs, sectors, things.
 
-Following ``vizdoom-recipe.md`` §2 (all verified in ViZDoom 1.3.2):
+Following docs/reference.md "ViZDoom map recipe" (all verified in ViZDoom 1.3.2):
 
 * Every outline edge is split at each map vertex lying on it, and equal pieces of two outlines
   become **one** two-sided linedef with a sidedef per side. A piece used by one outline is a

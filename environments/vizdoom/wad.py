@@ -1,12 +1,12 @@
 """The PWAD igx generates for each Monster Room, and where it is cached.
 
-Layout (``vizdoom-recipe.md`` §2, verified): a 12-byte header (``b"PWAD"``, lump count, directory
+Layout (docs/reference.md "ViZDoom map recipe"): a 12-byte header (``b"PWAD"``, lump count, directory
 offset), the lump data back to back, then one 16-byte directory entry per lump (offset, size,
 name padded with NUL). Lumps, in order:
 
 * ``DECORATE``: ``DeadlyRocket``, a 1000-damage rocket (splash 1000 within 128 units) that replaces
-  the Cyberdemon's, so one hit kills in the engine too (``decisions.md``: one hit kills; the recipe
-  measured stock rockets leaving the player alive with 3-6 HP after splash hits);
+  the Cyberdemon's, so one hit kills in the engine too (docs/decisions.md "One hit kills": stock
+  rockets can leave the player alive after a splash hit);
 * ``MAP01`` (marker), ``TEXTMAP``, ``ENDMAP``: the map with the monster of side 0 (original map "a");
 * ``MAP02``, ``TEXTMAP``, ``ENDMAP``: side 1 (map "b").
 

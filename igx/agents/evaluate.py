@@ -1,6 +1,7 @@
 """Evaluation: fresh evaluation envs, a fixed number of whole episodes each, sampled actions.
 
-decisions.md: no bias toward short episodes and no discarded episodes. Minigrid and the graph
+No bias toward short episodes and no discarded episodes (docs/decisions.md "Evaluation runs whole
+episodes on fresh environments"). Minigrid and the graph
 examples run one env per episode (512 envs, one episode each); ViZDoom runs a pool of 16 engines
 for 8 episodes each (128 engines in one process would not fit), which keeps both properties: every
 env contributes the same number of complete episodes. The evaluator has its own env pool (env j
@@ -33,8 +34,9 @@ class EvalResult:
 
 def policy_logits(network, obs: dict[str, np.ndarray], memory: torch.Tensor | None):
     """(logits, memory after) of the rows of `obs`. A feed-forward network runs its policy head
-    only (nothing else is read) and once per distinct input: a Minigrid batch of 512 envs shows
-    about 60-180 distinct 3x3 views at a time, so evaluation costs a fraction of the batch."""
+    only (nothing else is read) and once per distinct input: a Minigrid batch of 512 envs shows far
+    fewer distinct 3x3 views than envs. Rows get equal keys exactly where the network reads equal
+    inputs (tests/agents/test_evaluate_distinct.py), so the logits are those of a full pass."""
     if memory is not None or getattr(network, "recurrent", False):
         logits, _, _, memory_after = network.step(to_tensors(obs), memory)
         return logits, memory_after

@@ -1,7 +1,8 @@
 """Generalised advantage estimation with terminations and truncations told apart.
 
-decisions.md: reaching the time limit is a truncation, and GAE bootstraps through it with the
-value of the true final observation; only a termination stops the bootstrap.
+Reaching the time limit is a truncation, and GAE bootstraps through it with the value of the true
+final observation; only a termination stops the bootstrap (docs/decisions.md "Minigrid time limit
+is a truncation"; tests/agents/test_gae.py).
 """
 
 from __future__ import annotations

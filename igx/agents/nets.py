@@ -1,4 +1,4 @@
-"""The learner's networks (original-implementation.md §2, decisions.md "Models").
+"""The learner's networks (docs/reference.md "Minigrid network", docs/decisions.md "ELF's networks").
 
 Every network maps an observation dict of tensors to (policy logits, value). None of them reads
 the privileged ``expert`` key: the learner sees only what the paper's agent sees.
@@ -25,7 +25,8 @@ def head(width: int, out: int) -> nn.Sequential:
 def init_normalized_rows(module: nn.Module) -> None:
     """The rl-starter init of the original: N(0, 1) weights, each output row scaled to unit norm.
 
-    decisions.md: one initialisation for every algorithm (the original skipped it for ELF).
+    One initialisation for every algorithm, ELF included (the original skipped it for ELF):
+    docs/decisions.md "One initialisation for every algorithm".
     """
     for layer in module.modules():
         if isinstance(layer, nn.Linear):

@@ -15,7 +15,8 @@ import torch
 
 from igx.agents.sampling import sample_seeds
 
-HORIZON_EPISODES = 16  # decisions.md: H is the mean of the last 16 explorer episodes finished
+# H is the mean length of the last 16 explorer episodes finished (docs/decisions.md "ELF's switching horizon")
+HORIZON_EPISODES = 16
 
 
 class LearnerPolicy:

@@ -1,4 +1,4 @@
-"""The ViZDoom network (original-implementation.md §2.2): a conv encoder, an LSTM memory, MLP heads.
+"""The ViZDoom network (docs/reference.md "ViZDoom network"): a conv encoder, an LSTM memory, MLP heads.
 
 Input (B, 1, 84, 84) grayscale; conv 32/8/4, 64/4/2, 64/3/1 -> fc 512 -> LSTMCell(512) -> heads
 Linear-ReLU-Linear-ReLU-Linear (512 wide). The memory is [h, c] (B, 1024), zeroed at episode

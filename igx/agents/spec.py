@@ -138,7 +138,7 @@ ALGORITHMS: tuple[Algorithm, ...] = (
               notes="Reward r + 0.05 log pi(a_E | s) per env; no cross-entropy loss. An extra, outside Figure 2."),
 )
 
-# Coefficients every algorithm reads (original-implementation.md §3.1); an algorithm's own
+# Coefficients every algorithm reads (docs/reference.md "Training defaults"); an algorithm's own
 # `coefficients` add to or override these.
 BASE_COEFFICIENTS: dict[str, float] = {
     "policy_coef": 1.0,
@@ -147,7 +147,8 @@ BASE_COEFFICIENTS: dict[str, float] = {
     "true_reward_coef": 1.0,
     "expert_coef": 1.0,
 }
-# Family-specific defaults of algorithm coefficients (decisions.md: ELF's gate is 0.5 on ViZDoom).
+# Family-specific defaults of algorithm coefficients: ELF's gate is 0.5 on ViZDoom (docs/decisions.md
+# "ELF's gate threshold").
 FAMILY_COEFFICIENTS: dict[str, dict[str, float]] = {"vizdoom": {"winning_threshold": 0.5}}
 
 

@@ -95,9 +95,10 @@ def apply(module: nn.Module, params: Params, prefix: str, x: torch.Tensor) -> to
 def single_column(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
     """A layer with one output as a two-column product, the second column zero.
 
-    Batched products with a single output column take another kernel for a stack of one seed
-    than for several (torch 2.13, CPU), so a seed's value head would round differently alone and
-    in a group; with two columns every stack size takes the same kernel, seed by seed.
+    Batched products with a single output column can take another CPU kernel for a stack of one
+    seed than for several, so a seed's value head would round differently alone and in a group;
+    with two columns every stack size takes the same kernel, seed by seed
+    (tests/agents/test_together.py::test_a_seed_alone_and_in_a_group_of_ten_train_identically).
     """
     wide = torch.cat([weight, torch.zeros_like(weight)], dim=-1)
     wide_bias = torch.cat([bias, torch.zeros_like(bias)], dim=-1)
@@ -184,7 +185,8 @@ class StackedAdam:
     def step(self, grads: list[torch.Tensor | None]) -> None:
         for stacked, grad in zip(self.params.values(), grads):
             # the CPU fused kernel walks memory in the parameter's order and ignores the gradient's
-            # strides (torch 2.13: a transposed gradient is applied scrambled), so hand it contiguous
+            # strides (a transposed gradient would be applied scrambled), so hand it contiguous:
+            # test_together.py::test_stacked_adam_steps_each_seed_as_adam_even_with_transposed_gradients
             stacked.grad = grad.contiguous() if grad is not None else None
         for part in self.parts:
             part.step()

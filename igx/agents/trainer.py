@@ -29,7 +29,7 @@ TRAIN_ENVS, EVAL_ENVS, LEARNER_RNG, EVAL_RNG = 0, 1, 2, 3
 
 
 def seed_words(seed: int, stream: int, count: int = 1) -> list[int]:
-    """decisions.md seeds: SeedSequence([seed, stream]) -> plain ints for torch generators."""
+    """SeedSequence([seed, stream]) -> plain ints for torch generators (docs/decisions.md "Seeds")."""
     words = np.random.SeedSequence([seed, stream]).generate_state(count, np.uint64)
     return [int(w & 0x7FFF_FFFF_FFFF_FFFF) for w in words]
 

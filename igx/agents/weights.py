@@ -18,7 +18,8 @@ Weight = tuple[torch.Tensor, bool]  # (weights, is_mask)
 
 
 def advisor_imitation_weight(mb: MinibatchView, config: dict) -> torch.Tensor:
-    """w = pi_aux(a_E)^alpha = exp(-alpha KL(onehot(a_E) || pi_aux)), detached (decisions.md)."""
+    """w = pi_aux(a_E)^alpha = exp(-alpha KL(onehot(a_E) || pi_aux)), detached (docs/decisions.md
+    "ADVISOR's weight is detached")."""
     return torch.exp(float(config["advisor_alpha"]) * log_prob(mb.aux_logits, mb.expert)).detach()
 
 

@@ -150,8 +150,8 @@ VIZDOOM_ENV = "monster_room_1"
 
 
 def vizdoom_plan(options: BenchOptions) -> list[Measurement]:
-    """ViZDoom's figures (issue: env steps/s per core; ELF training frames/s, one and two
-    workers). One ELF update is 4,096 frames of recurrent training, about a minute or two on a
+    """ViZDoom's figures: env steps/s per core, and ELF training frames/s with one and with two
+    workers. One ELF update is 4,096 frames of recurrent training, about a minute or two on a
     CPU core, so a window is one update and there is no warm-up update."""
     window = {"seconds": 0.0 if options.quick else options.seconds, "repeats": 1, "burn_in": 0,
               "warm_up_update": False}

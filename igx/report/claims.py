@@ -1,6 +1,7 @@
-"""Every claim of paper-claims.md, as atomic comparisons evaluated against the registry's runs.
+"""Every claim of the paper, as atomic comparisons evaluated against the registry's runs.
 
-The statements are quoted from paper-claims.md; each one's `parts` spell out the comparisons it
+The statements are the paper's claims (docs/reference.md "The paper's claims") in a form a program
+can check; each one's `parts` spell out the comparisons it
 stands for. Claims rest on one configuration group per (environment, algorithm) (the one the
 comparison's aggregates use) and only on the nine algorithms of the Figure-2 grid (COSIL is in
 no claim). G1 needs no runs: it checks the exact values of `environments`.
@@ -87,7 +88,7 @@ def g2(comparison: Comparison) -> list:
 @dataclass(frozen=True)
 class Claim:
     id: str
-    text: str  # quoted from paper-claims.md
+    text: str  # the claim as igx states it: what `igx compare --claims` prints
     parts: Callable[[Comparison], list]
 
 

@@ -1,9 +1,11 @@
 """Figure 2 as data: which environments and algorithms it shows, in which order and colours.
 
 The algorithm list lives here and not in `igx.agents.spec` because `igx.report` must never import
-`igx.agents` (architecture.md): figures, tables and claims need no torch. Names are the paper's.
+`igx.agents` (docs/design.md "Dependency rules"): figures, tables and claims need no torch. Names
+are the paper's.
 
-Styles depart from the original `plot_results.py` (original-implementation.md §4), whose colours
+Styles depart from the original `plot_results.py` (docs/reference.md "The original protocol";
+docs/decisions.md "Figure 2's colours and styles"), whose colours
 keep their hue family here (red -> vermillion, blue -> blue, turquoise -> sky blue, magenta ->
 reddish purple, gold -> orange, green -> bluish green) but come from the colour-blind-safe
 Okabe-Ito palette, with three of Paul Tol's where it has too few: the original's red PPO and
@@ -52,7 +54,8 @@ FIGURE2_ALGORITHMS: tuple[AlgorithmStyle, ...] = (
     AlgorithmStyle("elf", "ELF", "#009E73", True, "-", "*"),  # bluish green, 0.42
     AlgorithmStyle("teacher_distill_ppo", "Teacher Distill then PPO", "#332288", True, "--", "p"),  # Tol's indigo, 0.20
 )
-# Drawn when present, never part of the grid's gaps or of a claim (decisions.md).
+# Drawn when present, never part of the grid's gaps or of a claim (docs/decisions.md "COSIL is an
+# extra outside Figure 2").
 EXTRA_ALGORITHMS: tuple[AlgorithmStyle, ...] = (
     AlgorithmStyle("cosil", "COSIL (extra, not in Table 1)", "#999933", False, "-", "h"),  # Tol's olive, 0.55
 )

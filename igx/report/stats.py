@@ -27,7 +27,8 @@ FINAL_SHARE = 0.1  # "final" = the last 10% of the evaluation points
 
 
 def final_window(points: int) -> int:
-    """How many trailing points make a run's final score: max(1, ceil(0.1 n)) (decisions.md)."""
+    """How many trailing points make a run's final score: max(1, ceil(0.1 n)) (docs/decisions.md
+    "A run's final score")."""
     return max(1, math.ceil(FINAL_SHARE * points))
 
 

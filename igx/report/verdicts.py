@@ -8,7 +8,7 @@ difference of two cells' means ("A > B": threshold 0), with a Student-t interval
 (skew-corrected, `igx.report.intervals`). Its two-sided p-value is adjusted with Holm-Bonferroni over the claim's
 comparisons (a claim of 24 comparisons is not decided by any one of them at 95%); a part is
 decided when its adjusted p < 0.05, which for a single comparison is exactly "the 95% interval
-lies strictly above (or below) the threshold", as paper-claims.md defines it.
+lies strictly above (or below) the threshold" (docs/decisions.md "A claim's verdict").
 """
 
 from __future__ import annotations

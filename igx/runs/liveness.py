@@ -106,7 +106,7 @@ def heartbeat_is_lost(
     boot_id: str | None = None,
     pid_namespace: str | None = None,
 ) -> bool:
-    """The `lost` rule for a running run (decisions.md, "Runs, workers, registry").
+    """The `lost` rule for a running run (docs/decisions.md "Heartbeats, lost and stalled runs").
 
     On the owner's host (same host name, boot id and pid namespace) the owning process decides at
     once: gone means lost, whatever the heartbeat says. Elsewhere a heartbeat older than

@@ -5,7 +5,7 @@ timed as a user runs them.
 
 The registry is filled through the public API only (add_runs, claim, set_status, add_evaluations,
 add_metrics in chunks) and kept under --path between invocations: filling takes minutes, timing
-seconds. Targets (issue #9): `igx ls` under 1 s, `igx ls --all -q` under 3 s, `igx show` under
+seconds. Targets: `igx ls` under 1 s, `igx ls --all -q` under 3 s, `igx show` under
 0.5 s, `igx compare` over 720 runs under 5 s. Each command is timed as a fresh process (what a
 user waits for) and beside it the same command on an empty registry (interpreter and imports), so
 the part that grows with the registry can be told apart.

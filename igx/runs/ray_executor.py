@@ -3,7 +3,8 @@
 A task runs igx's own worker (`igx.runs.worker.main`) restricted to its batch's ids, so claiming,
 heartbeats, checkpoints and statuses are exactly those of local worker processes; the registry is
 still the only channel. Ray's own retries are off (`max_retries=0`, `retry_exceptions=False`):
-igx's resume is what continues a run, from its checkpoint (decisions.md, "Runs, workers, registry").
+igx's resume is what continues a run, from its checkpoint (docs/decisions.md "A Ray task runs one
+batch, without retries").
 
 The interface is `LocalExecutor`'s (`start`, `running`, `forward`, `wait`), so the live display
 drives both. A stop signal becomes a registry stop request plus `ray.cancel` without force: a

@@ -1,4 +1,4 @@
-"""The evaluation schedule (issue #14): frame 0 once, every multiple of eval_every, and the last
+"""The evaluation schedule (docs/decisions.md "Evaluation schedule"): frame 0 once, every multiple of eval_every, and the last
 frame, each at most once; the same frames in the registry, in `evaluation_frames` and in igx
 bench's projection; resume stays exact around the frame-0 evaluation."""
 

@@ -1,4 +1,5 @@
-"""The paper's Section 4 results on the exact graph examples (decisions.md), 3 seeds x 2^17 frames.
+"""The paper's Section 4 results on the exact graph examples, 3 seeds x 2^17 frames
+(docs/decisions.md "Section 4 protocol").
 
 The protocol, the claims and the verdicts are `section4_runs`'s: "reaches" needs the mean final
 over seeds >= V*_L - 0.05 and every seed's final near it; "falls short" needs the 95% interval's

@@ -1,7 +1,8 @@
 """Seeds trained together: one stacked pass per minibatch, and nothing a seed could notice.
 
 A seed trained alone and the same seed trained in a group of ten give the same evaluation rows,
-networks and Adam moments, bit for bit (decisions.md: results do not depend on the batch). The
+networks and Adam moments, bit for bit (docs/design.md "The group invariant: results do not depend
+on how a run is trained"). The
 stacked pieces are checked against their one-network references, and a group resumes exactly,
 also from checkpoints taken at different points.
 """
@@ -103,7 +104,7 @@ def test_gradient_clipping_takes_each_seeds_own_norm():
 
 
 def test_stacked_adam_steps_each_seed_as_adam_even_with_transposed_gradients():
-    """torch 2.13's fused CPU Adam applies a non-contiguous gradient in the wrong element order;
+    """The fused CPU Adam applies a non-contiguous gradient in the wrong element order;
     the stacked optimiser hands it contiguous ones (a transposed Linear-weight gradient is the
     common case), so each seed steps as torch.optim.Adam would."""
     torch.manual_seed(2)

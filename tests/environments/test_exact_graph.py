@@ -1,4 +1,5 @@
-"""Exact values of the graph examples: decisions.md's table, the expert's rollouts, the DP's policy."""
+"""Exact values of the graph examples: the table of docs/decisions.md "The Section 4 examples as exact
+environments", the expert's rollouts, the DP's policy."""
 
 import numpy as np
 import pytest
@@ -7,7 +8,7 @@ from environments.exact import graph as exact_graph
 from environments.graph.env import GraphExampleEnv
 from environments.graph.examples import EXAMPLES, UNKNOWN, get_example
 
-# (V_E, V*_L) of decisions.md's table.
+# (V_E, V*_L) of that table.
 TABLE = {
     "example_1": (0.98, 0.98),
     "example_2": (0.98, 0.97),

@@ -1,4 +1,5 @@
-"""The gymnasium graph envs: checker, seeding, the rules of decisions.md on hand-written episodes."""
+"""The gymnasium graph envs: checker, seeding, the rules of docs/decisions.md "The Section 4 examples
+as exact environments" on hand-written episodes."""
 
 import warnings
 

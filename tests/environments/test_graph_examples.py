@@ -1,4 +1,5 @@
-"""The four graphs are the ones of decisions.md's table: edges, terminals, reveals and expert labels."""
+"""The four graphs are the ones of docs/decisions.md "The Section 4 examples as exact environments":
+edges, terminals, reveals and expert labels."""
 
 import numpy as np
 import pytest

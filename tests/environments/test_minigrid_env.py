@@ -1,4 +1,5 @@
-"""The Farama-based gymnasium env: registration, the checker, determinism and the rules of §1.1."""
+"""The Farama-based gymnasium env: registration, the checker, determinism and the rules of docs/reference.md
+"Minigrid rules"."""
 
 import os
 import subprocess

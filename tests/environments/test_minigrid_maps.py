@@ -1,10 +1,11 @@
-"""The eight maps equal, character for character, the code-verified maps of original-implementation.md §1.2."""
+"""The eight maps equal, character for character, the code-verified maps of docs/reference.md "Minigrid maps"."""
 
 import pytest
 
 from environments.minigrid.maps import GYM_IDS, MAPS, get_map
 
-# Copied from original-implementation.md §1.2 (the spec prints the x header only for Single Branch).
+# The maps of docs/reference.md "Minigrid maps", in the original's printout (its x header only for
+# Single Branch; expected_text adds it to the others).
 SPEC_ASCII = {
     "single_branch": """
    x 0123456

@@ -1,4 +1,4 @@
-"""The coverage proof of igx.report.intervals (issue 14): on synthetic cells with known true means,
+"""The coverage proof of igx.report.intervals: on synthetic cells with known true means,
 the 95% interval of a difference, and each cell's own interval, covers the truth at least 93% of
 the time at 3, 5 and 10 seeds; the percentile bootstrap over seeds that igx used before does not."""
 
