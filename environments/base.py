@@ -17,7 +17,7 @@ start identical episodes. No global RNG is used anywhere.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -85,10 +85,6 @@ class EnvInfo:
         if self.v_expert is None or self.v_agent_optimal is None:
             return None
         return self.v_expert - self.v_agent_optimal
-
-
-class VecEnvFactory(Protocol):
-    def __call__(self, seeds: Sequence[Seed]) -> VecEnv: ...
 
 
 def checked_actions(actions, num_envs: int, num_actions: int) -> np.ndarray:

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from igx.agents import spec
 from igx.errors import ConfigError
 
-# original-implementation.md §3.1 and §4 (the defaults that ran), keyed as `--set` accepts them.
+# The defaults that ran in the authors' code (docs/reference.md "Training defaults"), keyed as
+# `--set` accepts them.
 TRAINING_DEFAULTS: dict[str, object] = {
     "frames": 2**20,
     "num_envs": 16,
@@ -33,7 +34,8 @@ TRAINING_DEFAULTS: dict[str, object] = {
     "eval_episodes": 512,
     "precision": "fp32",
 }
-# Per environment family (decisions.md "Models", "Settled details → ViZDoom" and "Evaluation"):
+# Per environment family (docs/decisions.md "ViZDoom training defaults" and "Evaluation defaults
+# per family"):
 # the width of the feed-forward networks; ViZDoom's recurrent defaults (the authors' recorded best:
 # 2^21 frames, LSTM with truncated BPTT over 64 steps, Adam 1e-4) and its evaluation schedule, run
 # on a pool of 16 engines, 8 episodes each (every episode counted, none cut short: no bias).
@@ -44,13 +46,13 @@ FAMILY_DEFAULTS: dict[str, dict[str, object]] = {
                 "eval_pool": 16},
 }
 CHOICES = {"precision": ("fp32", "bf16")}
-# decisions.md "batching": seeds of one group a worker trains together by default. Feed-forward
-# families learn in one stacked pass (igx.agents.together); 10 seeds (the paper's count) was the
-# fastest in `igx bench`. ViZDoom's recurrent networks learn one seed after another, so grouping
-# them buys nothing and multiplies the engines in one process: one seed a worker.
+# Seeds of one group a worker trains together by default (docs/decisions.md "Seeds of a group train
+# together"). Feed-forward families learn in one stacked pass (igx.agents.together); 10 seeds (the
+# paper's count) was the fastest in `igx bench`. ViZDoom's recurrent networks learn one seed after
+# another, so grouping them buys nothing and multiplies the engines in one process: one seed a worker.
 DEFAULT_BATCH_SEEDS = 10
 STACKED_FAMILIES = ("minigrid", "graph")
-CHECKPOINT_EVERY_UPDATES = 10  # decisions.md: checkpoint every 10 updates, at stops and at the end
+CHECKPOINT_EVERY_UPDATES = 10  # and at stops and at the end: docs/decisions.md "Checkpoints"
 
 
 @dataclass(frozen=True)
@@ -105,7 +107,7 @@ RANGES: dict[str, Range] = {
     "frames": count(MAX_FRAMES, "training frames per run; 2**40 fits the registry's int64 with room"),
     "eval_every": count(MAX_FRAMES, "frames between evaluations; 2**40 fits the registry's int64 with room"),
     "eval_episodes": count(MAX_EVAL_EPISODES, "episodes per evaluation"),
-    "eval_pool": Range(0, MAX_EVAL_EPISODES, "evaluation envs; 0: one per episode, else it divides eval_episodes"),
+    "eval_pool": Range(0, MAX_EVAL_EPISODES, "evaluation environments stepped together; 0: one per episode"),
     "num_envs": count(MAX_ENVS, "environments per stream in one process"),
     "steps_per_env": count(MAX_STEPS_PER_ENV, "rollout length per environment"),
     "epochs": count(2**10, "passes over each rollout"),
@@ -252,7 +254,8 @@ def round_up(value: int, step: int) -> int:
 
 
 def apply_rounding(algo: spec.Algorithm, config: dict) -> list[str]:
-    """decisions.md: frames round up to whole updates, eval_every to a multiple of the update."""
+    """Frames round up to whole updates, eval_every to a multiple of the update (docs/decisions.md
+    "Frames round up to whole updates")."""
     notices = []
     unit = frames_per_update(algo, config)
     for key in ("frames", "eval_every"):

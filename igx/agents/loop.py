@@ -6,11 +6,13 @@ training take their updates together (`igx.agents.together`: one stacked pass fo
 and a seed's results do not depend on what else shares its process (tests/agents/test_together.py),
 so a member can leave the batch (stopped, deleted, taken over) while the others train on.
 When a run is evaluated is decided in one place, `evaluation_due` (igx bench's projection counts
-evaluations with it too).
+evaluations with it too). A sink that also has `progress` is told of every update (`UpdateProgress`:
+the worker writes it to the run's log as one line).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
@@ -19,7 +21,7 @@ from igx.agents.config import CHECKPOINT_EVERY_UPDATES, frames_per_update, group
 from igx.agents.evaluate import EvalResult
 from igx.agents.together import update_together
 from igx.agents.trainer import Trainer
-from igx.runs.records import ClaimLost  # a plain exception of the registry's records: no database here
+from igx.errors import ClaimLost
 
 
 class MetricSink(Protocol):
@@ -28,6 +30,48 @@ class MetricSink(Protocol):
     def evaluation(self, result: EvalResult) -> None: ...
 
     def flush(self) -> None: ...
+
+
+class ProgressSink(MetricSink, Protocol):
+    """A sink that also wants each update's progress (the worker's: it writes the run's log)."""
+
+    def progress(self, update: "UpdateProgress") -> None: ...
+
+
+@dataclass(frozen=True)
+class UpdateProgress:
+    """One update of one run, as its log line shows it: where it is, how fast it went, its losses."""
+
+    updates: int
+    frames: int
+    frames_total: int
+    frames_per_second: float | None  # this update's frames over its wall-clock time (stacked seeds share it)
+    losses: dict[str, float]
+
+    def line(self, last_eval: str = "-") -> str:
+        """`update 12 frames 24576/1048576 (2.3%) 4102 frames/s loss/ppo_clip=0.0123 ... last eval 0.412`."""
+        share = 100.0 * self.frames / self.frames_total if self.frames_total else 0.0
+        rate = f"{self.frames_per_second:.0f}" if self.frames_per_second else "-"
+        losses = " ".join(f"{key}={value:.4g}" for key, value in self.losses.items())
+        return (f"update {self.updates} frames {self.frames}/{self.frames_total} ({share:.1f}%) {rate} frames/s"
+                f"{' ' + losses if losses else ''} last eval {last_eval}")
+
+
+def main_losses(values: dict[str, float]) -> dict[str, float]:
+    """The loss terms of an update (`loss/...`, per stream `follower/loss/...`), in key order."""
+    return {key: values[key] for key in sorted(values) if key.startswith("loss/") or "/loss/" in key}
+
+
+def report_progress(member: "Member", values: dict[str, float], frames_before: int, seconds: float) -> None:
+    progress = getattr(member.sink, "progress", None)  # sinks of tests and tools need not have one
+    if progress is None:
+        return
+    trainer = member.trainer
+    moved = trainer.frames - frames_before
+    progress(UpdateProgress(updates=trainer.updates, frames=trainer.frames,
+                            frames_total=int(trainer.config["frames"]),
+                            frames_per_second=moved / seconds if seconds > 0 else None,
+                            losses=main_losses(values)))
 
 
 class Checkpointer(Protocol):
@@ -90,9 +134,12 @@ def step_together(members: list[Member]) -> list[Member]:
                 gone.append(member)
         if not ready:
             continue
-        for member, values in zip(ready, update_together([m.trainer for m in ready])):
+        started = time.perf_counter()  # for the log's frames/s only: nothing trained depends on it
+        updated = update_together([m.trainer for m in ready])
+        seconds = time.perf_counter() - started
+        for member, values in zip(ready, updated):
             try:
-                after_update(member, values, behind)
+                after_update(member, values, behind, seconds)
             except ClaimLost:
                 gone.append(member)
     return gone
@@ -149,9 +196,11 @@ def evaluate_if_due(member: Member, frames_before: int) -> None:
         member.sink.evaluation(trainer.evaluate())
 
 
-def after_update(member: Member, values: dict[str, float], frames_before: int) -> None:
-    """The update's metrics, the evaluation when the schedule says so, the checkpoint."""
+def after_update(member: Member, values: dict[str, float], frames_before: int, seconds: float = 0.0) -> None:
+    """The update's progress and metrics, the evaluation when the schedule says so, the checkpoint.
+    Progress is told first: the sink writes its line once the metric rows after it are recorded."""
     trainer = member.trainer
+    report_progress(member, values, frames_before, seconds)
     member.sink.metrics(trainer.frames, values)
     evaluate_if_due(member, frames_before)
     if trainer.updates % CHECKPOINT_EVERY_UPDATES == 0 or member.done:

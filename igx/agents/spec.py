@@ -7,7 +7,9 @@ coefficient and, for loss terms, an optional per-sample weight), and the window 
 budget in which it is active. ELF is two streams (follower, explorer) that read each other's
 network (`peer`); Teacher Distill then PPO is two windows over one network.
 
-Nothing here imports torch: `igx algos` prints this table and it *is* the documentation. Term
+Nothing here imports torch: `igx algos` prints this table and it *is* the documentation. An
+algorithm's names (the paper's, the aliases) and whether Figure 2 shows it come from
+`igx.algorithms`, the table the report reads too; this module adds what each one trains. Term
 names refer to `igx.agents.terms`, weights to `igx.agents.weights`, data policies to
 `igx.agents.policies`; coefficient names are keys of the resolved run configuration, so
 `--set entropy_coef=0` changes them.
@@ -16,6 +18,8 @@ names refer to `igx.agents.terms`, weights to `igx.agents.weights`, data policie
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+from igx.algorithms import AlgorithmName, algorithm_name
 
 
 @dataclass(frozen=True)
@@ -47,16 +51,29 @@ class NetworkSpec:
 
 @dataclass(frozen=True)
 class Algorithm:
-    id: str
-    paper_name: str
+    id: str  # a row of igx.algorithms.ALGORITHM_NAMES, which names it
     streams: tuple[Stream, ...]
     coefficients: dict[str, float] = field(default_factory=dict)
-    aliases: tuple[str, ...] = ()
-    in_figure2: bool = True
     notes: str = ""
     networks: tuple[NetworkSpec, ...] = (NetworkSpec("policy"),)
     deployed: str = "policy"  # the network evaluated and shipped
     shared_trunk_families: tuple[str, ...] = ()  # families whose networks share one trunk
+
+    @property
+    def names(self) -> AlgorithmName:
+        return algorithm_name(self.id)
+
+    @property
+    def paper_name(self) -> str:
+        return self.names.paper_name
+
+    @property
+    def aliases(self) -> tuple[str, ...]:
+        return self.names.aliases
+
+    @property
+    def in_figure2(self) -> bool:
+        return self.names.in_figure2
 
 
 def T(name: str, coef: str, weight: str | None = None) -> Term:
@@ -75,31 +92,31 @@ def policy_stream(losses, rewards=(), data_policy="learner", **kw) -> Stream:
 
 
 ALGORITHMS: tuple[Algorithm, ...] = (
-    Algorithm("ppo", "Policy Gradient (PPO)", aliases=("pg",),
+    Algorithm("ppo",
               streams=(policy_stream((PG, VALUE, ENTROPY), (ENV,)),),
-              notes="PPO on the environment reward; never reads the expert."),
-    Algorithm("teacher_distill", "Teacher Distill", aliases=("bc",),
+              notes="Table 1's Policy Gradient: PPO on the environment reward; never reads the expert."),
+    Algorithm("teacher_distill",
               streams=(policy_stream((EXPERT_CE, ENTROPY), data_policy="expert"),),
               notes="Online behaviour cloning: the expert acts, the learner imitates; no reward."),
-    Algorithm("on_policy_distill", "On-Policy Distill", aliases=("dagger",),
+    Algorithm("on_policy_distill",
               streams=(policy_stream((EXPERT_CE, ENTROPY)),),
               notes="DAgger-like: the learner acts, the expert labels its states; no reward."),
-    Algorithm("on_policy_distill_r", "On-Policy Distill+R", aliases=("on_policy_distill_plus_r",),
+    Algorithm("on_policy_distill_r",
               coefficients={"expert_coef": 0.1},
               streams=(policy_stream((PG, VALUE, EXPERT_CE, ENTROPY), (ENV,)),),
               notes="PPO plus 0.1 x cross-entropy to the expert on the learner's own states."),
-    Algorithm("n_distill_r", "N-Distill+R", aliases=("n_distill_plus_r",),
+    Algorithm("n_distill_r",
               coefficients={"expert_coef": 0.1, "n_distill_reward_coef": 0.05},
               streams=(policy_stream((PG, VALUE, EXPERT_CE, ENTROPY),
                                      (ENV, T("expert_log_prob", "n_distill_reward_coef")),
                                      immediate_excluded=("expert_log_prob",)),),
               notes="Reward r - 0.05 CE per env (the original averaged it over envs); the own step's "
                     "CE is removed from the advantage after GAE (-H_{t+1} + r_t)."),
-    Algorithm("expert_matching_r", "Expert Matching Reward+R", aliases=("expert_matching_reward_plus_r",),
+    Algorithm("expert_matching_r",
               coefficients={"matching_coef": 0.1},
               streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, T("expert_match", "matching_coef"))),),
               notes="Reward r + 0.1 when the action matches the expert's, - 0.1 otherwise."),
-    Algorithm("advisor", "ADVISOR",
+    Algorithm("advisor",
               coefficients={"expert_coef": 1.0, "aux_coef": 1.0, "advisor_alpha": 10.0},
               networks=(NetworkSpec("policy", aux_policy=True),),
               streams=(policy_stream((T("ppo_clip", "policy_coef", "advisor_rl"),
@@ -108,7 +125,7 @@ ALGORITHMS: tuple[Algorithm, ...] = (
                                       T("aux_expert_ce", "aux_coef"), ENTROPY), (ENV,)),),
               notes="w = pi_aux(a_E)^alpha (alpha 10), detached (the original let gradients through): "
                     "imitation weighted by w, PPO and value by 1 - w; the main head is evaluated."),
-    Algorithm("elf", "ELF Distillation", aliases=("fe",),
+    Algorithm("elf",
               coefficients={"expert_coef": 1.0, "shaping_coef": 2.0, "follower_ce_coef": 0.1,
                             "winning_threshold": 0.75},
               networks=(NetworkSpec("follower"), NetworkSpec("explorer")),
@@ -124,7 +141,7 @@ ALGORITHMS: tuple[Algorithm, ...] = (
                     "of the last 16 explorer episodes), then the follower; CE to the expert on every step, value "
                     "only on its own steps. Explorer: PPO on r + 2 (V_F(s') - V_F(s)) (pre-update follower, zero "
                     "on terminal steps) plus 0.1 x soft CE to the follower where V_F > 0.75. Both count frames."),
-    Algorithm("teacher_distill_ppo", "Teacher Distill then PPO", aliases=("bc_then_ppo",),
+    Algorithm("teacher_distill_ppo",
               coefficients={"expert_coef": 1.0, "distill_fraction": 0.25},
               streams=(
                   Stream("distill", "policy", "expert", (EXPERT_CE, ENTROPY), window=(0.0, "distill_fraction")),
@@ -132,7 +149,7 @@ ALGORITHMS: tuple[Algorithm, ...] = (
               ),
               notes="Pure Teacher Distill for the first 25% of frames, then PPO from the distilled weights "
                     "with a fresh optimiser and its own envs; the phase follows the frame count, so it survives resume."),
-    Algorithm("cosil", "COSIL (rebuttal baseline, not in Table 1)", in_figure2=False,
+    Algorithm("cosil",
               coefficients={"cosil_coef": 0.05},
               streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, T("expert_log_prob", "cosil_coef"))),),
               notes="Reward r + 0.05 log pi(a_E | s) per env; no cross-entropy loss. An extra, outside Figure 2."),

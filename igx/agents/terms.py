@@ -120,11 +120,6 @@ REWARD_TERMS: dict[str, Callable[[RolloutView], torch.Tensor]] = {
 }
 
 
-def shaped_reward(rollout: RolloutView, rewards: tuple, config: dict) -> torch.Tensor:
-    """sum_k coef_k * reward_term_k (per step, per env); zero for streams without reward terms."""
-    return weighted_rewards(rollout, rewards, config, names=None)
-
-
 def weighted_rewards(rollout: RolloutView, rewards: tuple, config: dict, names: tuple | None) -> torch.Tensor:
     total = torch.zeros_like(rollout.env_rewards)
     for term in rewards:

@@ -1,8 +1,8 @@
 """Figure 2 as data: which environments and algorithms it shows, in which order and colours.
 
-The algorithm list lives here and not in `igx.agents.spec` because `igx.report` must never import
-`igx.agents` (docs/design.md "Dependency rules"): figures, tables and claims need no torch. Names
-are the paper's.
+The algorithms, their order and their paper names come from `igx.algorithms`, the table
+`igx.agents.spec` reads too (the report imports no `igx.agents`, docs/design.md "Dependency
+rules"); what this module adds is each one's colour, line style and marker.
 
 Styles depart from the original `plot_results.py` (docs/reference.md "The original protocol";
 docs/decisions.md "Figure 2's colours and styles"), whose colours
@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import environments
+from igx.algorithms import ALGORITHM_NAMES, AlgorithmName, figure2_ids
 
 MINIGRID, GRAPH, VIZDOOM = "minigrid", "graph", "vizdoom"
 FALLBACK_COLORS = ("saddlebrown", "hotpink", "olive", "cyan", "navy", "lime")
@@ -41,24 +42,39 @@ class AlgorithmStyle:
     marker: str = "o"  # on every group's curve, so groups of one algorithm share it
 
 
-FIGURE2_ALGORITHMS: tuple[AlgorithmStyle, ...] = (
-    # greyscale luminance (0.299 R + 0.587 G + 0.114 B) in the comments: neighbours within 0.08
-    # differ in line style
-    AlgorithmStyle("ppo", "PPO", "#D55E00", True, "--", "o"),  # vermillion, 0.47
-    AlgorithmStyle("teacher_distill", "Teacher Distill", "#56B4E9", True, "--", "s"),  # sky blue, 0.62
-    AlgorithmStyle("on_policy_distill", "On-Policy Distill", "#0072B2", True, ":", "^"),  # blue, 0.34
-    AlgorithmStyle("on_policy_distill_r", "On-Policy Distill+R", "#CC79A7", True, "-.", "v"),  # reddish purple, 0.59
-    AlgorithmStyle("n_distill_r", "N-Distill+R", "#882255", True, "-.", "D"),  # Tol's wine, 0.28
-    AlgorithmStyle("expert_matching_r", "Expert Matching Reward+R", "#000000", True, "-", "X"),  # black, 0
-    AlgorithmStyle("advisor", "ADVISOR", "#E69F00", True, ":", "P"),  # orange, 0.64
-    AlgorithmStyle("elf", "ELF", "#009E73", True, "-", "*"),  # bluish green, 0.42
-    AlgorithmStyle("teacher_distill_ppo", "Teacher Distill then PPO", "#332288", True, "--", "p"),  # Tol's indigo, 0.20
-)
+# (colour, line style of the first configuration group, marker) per algorithm. Greyscale luminance
+# (0.299 R + 0.587 G + 0.114 B) in the comments: neighbours within 0.08 differ in line style.
+LOOKS: dict[str, tuple[str, str, str]] = {
+    "ppo": ("#D55E00", "--", "o"),  # vermillion, 0.47
+    "teacher_distill": ("#56B4E9", "--", "s"),  # sky blue, 0.62
+    "on_policy_distill": ("#0072B2", ":", "^"),  # blue, 0.34
+    "on_policy_distill_r": ("#CC79A7", "-.", "v"),  # reddish purple, 0.59
+    "n_distill_r": ("#882255", "-.", "D"),  # Tol's wine, 0.28
+    "expert_matching_r": ("#000000", "-", "X"),  # black, 0
+    "advisor": ("#E69F00", ":", "P"),  # orange, 0.64
+    "elf": ("#009E73", "-", "*"),  # bluish green, 0.42
+    "teacher_distill_ppo": ("#332288", "--", "p"),  # Tol's indigo, 0.20
+    "cosil": ("#999933", "-", "h"),  # Tol's olive, 0.55
+}
+
+
+def _named_style(name: AlgorithmName) -> AlgorithmStyle:
+    fallback = _fallback_style(name.id)  # a new algorithm without a look yet is still drawn
+    color, linestyle, marker = LOOKS.get(name.id, (fallback.color, fallback.linestyle, fallback.marker))
+    return AlgorithmStyle(name.id, name.paper_name, color, name.in_figure2, linestyle, marker)
+
+
+def _fallback_style(algo: str) -> AlgorithmStyle:
+    """A stable colour and marker from the name alone, never one of the table's."""
+    index = sum(map(ord, algo))
+    color = FALLBACK_COLORS[index % len(FALLBACK_COLORS)]
+    return AlgorithmStyle(algo, algo, color, False, "-", FALLBACK_MARKERS[index % len(FALLBACK_MARKERS)])
+
+
+FIGURE2_ALGORITHMS: tuple[AlgorithmStyle, ...] = tuple(_named_style(n) for n in ALGORITHM_NAMES if n.in_figure2)
 # Drawn when present, never part of the grid's gaps or of a claim (docs/decisions.md "COSIL is an
 # extra outside Figure 2").
-EXTRA_ALGORITHMS: tuple[AlgorithmStyle, ...] = (
-    AlgorithmStyle("cosil", "COSIL (extra, not in Table 1)", "#999933", False, "-", "h"),  # Tol's olive, 0.55
-)
+EXTRA_ALGORITHMS: tuple[AlgorithmStyle, ...] = tuple(_named_style(n) for n in ALGORITHM_NAMES if not n.in_figure2)
 _STYLES = {style.id: style for style in (*FIGURE2_ALGORITHMS, *EXTRA_ALGORITHMS)}
 
 # The paper's protocol per family: (frames per run, seeds). It gives none for the Section 4 (graph)
@@ -92,16 +108,12 @@ class Reference:
 
 
 def grid_algorithm_ids() -> list[str]:
-    return [style.id for style in FIGURE2_ALGORITHMS]
+    return figure2_ids()
 
 
 def algorithm_style(algo: str) -> AlgorithmStyle:
     """The style of `algo`; an algorithm this table does not know yet still gets a stable colour."""
-    if algo in _STYLES:
-        return _STYLES[algo]
-    index = sum(map(ord, algo))
-    color = FALLBACK_COLORS[index % len(FALLBACK_COLORS)]
-    return AlgorithmStyle(algo, algo, color, False, "-", FALLBACK_MARKERS[index % len(FALLBACK_MARKERS)])
+    return _STYLES.get(algo) or _fallback_style(algo)
 
 
 def algorithm_order(algo: str) -> tuple[int, str]:

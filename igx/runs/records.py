@@ -10,7 +10,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
-from igx.errors import IgxError
+from igx.errors import ClaimLost, IgxError  # ClaimLost: re-exported, runs code imports it from here
 from igx.runs import liveness
 
 # `lost` and `stalled` are effective statuses of a `running` row (see liveness.py): `lost`, its
@@ -18,16 +18,6 @@ from igx.runs import liveness
 STATUSES = ("queued", "running", "stalled", "finished", "failed", "interrupted", "lost")
 ENDED_STATUSES = ("finished", "failed", "interrupted")  # these set finished_at
 RESUMABLE_STATUSES = ("interrupted", "failed", "lost")  # `igx resume --stalled` adds stalled
-
-
-class ClaimLost(Exception):
-    """A worker's claim on a run is gone (the run was requeued, taken over or deleted): every write
-    of a running run is fenced by its claim token, and a worker that gets this stops that run at
-    once without touching its files. Not an IgxError: no person typed anything wrong."""
-
-    def __init__(self, run_id: str, what: str):
-        super().__init__(f"run {run_id}: the claim on it is gone (taken over, requeued or deleted); cannot {what}")
-        self.run_id = run_id
 
 
 def parse_statuses(status: str | Iterable[str] | None) -> set[str] | None:

@@ -17,6 +17,19 @@ def test_algos_json_matches_the_golden_file():
     assert igx_json("algos", "--json") == json.loads(GOLDEN.read_text())
 
 
+def test_the_figure_and_the_algorithm_table_name_every_algorithm_alike():
+    """One table of names (igx/algorithms.py) for what `igx algos` prints and Figure 2 draws."""
+    from igx.algorithms import ALGORITHM_NAMES
+    from igx.report import grid
+
+    rows = igx_json("algos", "--json")
+    assert [r["id"] for r in rows] == [name.id for name in ALGORITHM_NAMES]
+    shown = {r["id"]: (r["paper_name"], r["in_figure2"]) for r in rows}
+    assert {algo: (grid.algorithm_style(algo).paper_name, grid.algorithm_style(algo).in_grid) for algo in shown} == shown
+    assert grid.grid_algorithm_ids() == [r["id"] for r in rows if r["in_figure2"]]
+    assert (shown["ppo"], shown["elf"]) == (("PPO", True), ("ELF", True))
+
+
 def test_algos_table_lists_every_algorithm_with_its_terms():
     out = igx("algos").stdout
     for name in ("ppo", "teacher_distill", "elf", "advisor", "teacher_distill_ppo", "cosil", "follower", "explorer",
