@@ -10,6 +10,20 @@ from __future__ import annotations
 
 import torch
 
+from igx.agents.rollout import Rollout
+
+
+def flat(tensor: torch.Tensor) -> torch.Tensor:
+    """(T, N, ...) -> (T*N, ...): row t*N + n."""
+    return tensor.reshape(-1, *tensor.shape[2:])
+
+
+def minibatch_records(rollout: Rollout, advantages: torch.Tensor, returns: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The (T, N) records a loss term reads besides the network's outputs, by MinibatchView field."""
+    return {"actions": rollout.actions, "expert": rollout.expert, "old_log_prob": rollout.log_probs,
+            "old_values": rollout.values, "advantages": advantages, "returns": returns,
+            "controlled": rollout.controlled}
+
 
 class FlatBatches:
     def __init__(self, count: int, size: int):

@@ -13,8 +13,10 @@ changes no result (tests/agents/test_together.py and the exact-resume tests hold
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
+from igx.agents.rollout import Rollout
 from igx.agents.sampling import entropy, log_prob
 from igx.agents.terms import REWARD_TERMS, MinibatchView, RolloutView
 
@@ -87,3 +89,13 @@ def rollout_stats(view: RolloutView, reward_terms, values: torch.Tensor, advanta
     if horizon is not None:
         stats["switch_horizon"] = float(horizon)
     return {PREFIX + name: value for name, value in stats.items()}
+
+
+def episode_metrics(rollout: Rollout, rewards: torch.Tensor) -> dict[str, float]:
+    """The `train/` metrics of a stream's rollout: its shaped rewards and the episodes it finished."""
+    metrics = {"train/reward_mean": float(rewards.mean())}
+    if rollout.episode_returns:
+        metrics["train/return_mean"] = float(np.mean(rollout.episode_returns))
+        metrics["train/episode_length_mean"] = float(np.mean(rollout.episode_lengths))
+        metrics["train/success_rate"] = float(np.mean(rollout.episode_successes))
+    return metrics

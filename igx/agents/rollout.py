@@ -35,7 +35,6 @@ class Rollout:
     episode_returns: list[float] = field(default_factory=list)
     episode_lengths: list[int] = field(default_factory=list)
     episode_successes: list[bool] = field(default_factory=list)
-    diagnostics: dict[str, float] = field(default_factory=dict)  # its scales (igx.agents.diagnostics)
 
     @property
     def num_samples(self) -> int:

@@ -126,3 +126,16 @@ def weighted_rewards(rollout: RolloutView, rewards: tuple, config: dict, names: 
         if names is None or term.name in names:
             total = total + float(config[term.coef]) * REWARD_TERMS[term.name](rollout)
     return total
+
+
+def once(compute: Callable[[], Outputs]) -> Callable[[], Outputs]:
+    """`compute`, called at most once: later calls return the first result (the peer's outputs a
+    term reads, computed only where a term reads them)."""
+    cache: list = []
+
+    def cached():
+        if not cache:
+            cache.append(compute())
+        return cache[0]
+
+    return cached

@@ -1,10 +1,11 @@
-"""One update of one or several trainers of a group: each collects on its own, then they learn.
+"""One update of a group's trainers (a group of one included), read as the loop it is:
+collect -> prepare (rewards, GAE) -> optimise, the hand-offs named (`StreamBatch`).
 
-Feed-forward networks (Minigrid, the graph examples) learn through stacked parameters
-(`igx.agents.stacked`): the seeds' minibatches go through one batched forward and backward pass.
-A trainer alone takes the same path with a stack of one, so a seed's results do not depend on
-what else shares its process. Each seed draws its minibatch order from its own generator, in the
-order it would alone. Recurrent networks (ViZDoom) learn one seed after another.
+Collection: feed-forward networks (Minigrid, the graph examples) as one (S, N) batch
+(`igx.agents.group_rollout`), recurrent ones (ViZDoom) as per-seed coroutines answered together.
+Optimisation: `igx.agents.optimise`, stacked for feed-forward networks, network by network for
+recurrent ones. A trainer alone takes the same paths as a group of one, so a seed's results do
+not depend on what else shares its process.
 """
 
 from __future__ import annotations
@@ -13,39 +14,49 @@ import numpy as np
 import torch
 
 from igx.agents import stacked
-from igx.agents.batching import FlatBatches
-from igx.agents.diagnostics import UpdateStats, weights_by_name
+from igx.agents.diagnostics import episode_metrics
 from igx.agents.group_rollout import SeedsForward, collect_seeds, stack_rows
-from igx.agents.rollout import EnvStep
-from igx.agents.terms import LOSS_TERMS, MinibatchView
-from igx.agents.trainer import Trainer, episode_metrics, flat, minibatch_records
-from igx.agents.weights import WEIGHTS, weighted_loss
+from igx.agents.optimise import optimise_group
+from igx.agents.rollout import EnvStep, Rollout
+from igx.agents.trainer import StreamBatch, StreamState, Trainer
 
 
 def update_together(trainers: list[Trainer]) -> list[dict[str, float]]:
-    """One update of every trainer (one group, in lockstep); each trainer's metrics."""
+    """One update of every trainer of a group (a group of one included), each trainer's metrics:
+    collect -> prepare (rewards, GAE) -> optimise, the streams learning in table order (ELF: the
+    follower first, so that the explorer's gate reads the follower just updated)."""
+    streams = active_streams(trainers)
+    rollouts = collect_together(trainers, streams)
+    batches = [trainer.prepare(mine, collected) for trainer, mine, collected in zip(trainers, streams, rollouts)]
+    metrics: list[dict[str, float]] = [{} for _ in trainers]
+    for position in range(len(streams[0])):
+        column = [mine[position] for mine in batches]
+        learned = optimise_group(trainers, column)
+        for trainer, out, batch, values in zip(trainers, metrics, column, learned):
+            out.update(stream_metrics(trainer, batch, values))
+    for trainer, mine in zip(trainers, batches):
+        trainer.count_update(sum(batch.rollout.num_samples for batch in mine))
+    return metrics
+
+
+def active_streams(trainers: list[Trainer]) -> list[list[StreamState]]:
+    """Each trainer's streams active now; one group's trainers are all in the same phase."""
     active = [trainer.active_streams() for trainer in trainers]
     layouts = {tuple(state.stream.name for state in streams) for streams in active}
     if len(layouts) != 1:
         raise RuntimeError(f"trainers of one group are at different phases: {sorted(layouts)}")
-    rollouts = collect_together(trainers, active)
-    prepared = [trainer.prepare(list(zip(streams, mine))) for trainer, streams, mine in zip(trainers, active, rollouts)]
-    metrics: list[dict[str, float]] = [{} for _ in trainers]
-    for position in range(len(prepared[0])):  # streams learn in table order (ELF: follower first)
-        column = [streams[position] for streams in prepared]
-        for trainer, out, (state, rollout, (rewards, _, _)), learned in zip(trainers, metrics, column,
-                                                                              learn(trainers, column)):
-            learned.update(episode_metrics(rollout, rewards))
-            learned.update(rollout.diagnostics)
-            prefix = f"{state.stream.name}/" if len(trainer.streams) > 1 else ""
-            out.update({f"{prefix}{k}": v for k, v in learned.items()})
-            trainer.frames += rollout.num_samples
-    for trainer in trainers:
-        trainer.updates += 1
-    return metrics
+    return active
 
 
-def collect_together(trainers: list[Trainer], active: list[list]) -> list[list]:
+def stream_metrics(trainer: Trainer, batch: StreamBatch, learned: dict[str, float]) -> dict[str, float]:
+    """A stream's metrics of one update: its losses and diagnostics, its rollout's episodes and
+    scales; named `{stream}/...` where the algorithm has several streams."""
+    values = {**learned, **episode_metrics(batch.rollout, batch.rewards), **batch.diagnostics}
+    prefix = f"{batch.state.stream.name}/" if len(trainer.streams) > 1 else ""
+    return {f"{prefix}{key}": value for key, value in values.items()}
+
+
+def collect_together(trainers: list[Trainer], active: list[list[StreamState]]) -> list[list[Rollout]]:
     """Each trainer's rollouts of its active streams. A trainer's streams collect one after the
     other (they draw from its one generator, in table order); the trainers collect in lockstep:
     feed-forward networks as one (S, N) batch (`igx.agents.group_rollout`), recurrent ones as
@@ -166,92 +177,3 @@ class GroupAnswer(SeedsForward):
         with stacked.precision_context(self.precision):
             logits, values, _ = self.trainers[0].networks[role].stacked_outputs(params, obs)
         return logits.float(), values.float()
-
-
-def learn(trainers: list[Trainer], column: list) -> list[dict[str, float]]:
-    """Optimise one stream of every trainer: stacked where the network allows it."""
-    network = trainers[0].networks[column[0][0].stream.network]
-    if getattr(network, "stackable", False):
-        return optimise_stacked(trainers, column)
-    return [trainer.optimise(state, rollout, advantages, returns)
-            for trainer, (state, rollout, (_, advantages, returns)) in zip(trainers, column)]
-
-
-def optimise_stacked(trainers: list[Trainer], column: list) -> list[dict[str, float]]:
-    """PPO-style epochs over each seed's own rollout, every minibatch step of all seeds at once."""
-    config = trainers[0].config
-    stream = column[0][0].stream
-    networks = [trainer.networks[stream.network] for trainer in trainers]
-    params = stacked.stack_parameters(networks)
-    adam = stacked.StackedAdam([state.optimizer for state, _, _ in column], networks, params)
-    peer = stacked_peer(trainers, stream.peer)
-    rollouts = [rollout for _, rollout, _ in column]
-    obs = {key: torch.stack([flat(r.obs[key]) for r in rollouts]) for key in rollouts[0].obs}
-    per_seed = [minibatch_records(rollout, advantages, returns) for _, rollout, (_, advantages, returns) in column]
-    records = {key: torch.stack([flat(seed[key]) for seed in per_seed]) for key in per_seed[0]}
-    coefficients = {t.name: float(config[t.coef]) for t in stream.losses}
-    sums = {t.name: torch.zeros(len(trainers)) for t in stream.losses}
-    stats = UpdateStats()
-    steps = 0
-    precision = str(config.get("precision", "fp32"))
-    batches = FlatBatches(rollouts[0].num_samples, int(config["minibatch_size"]))
-    offsets = (torch.arange(len(trainers)) * rollouts[0].num_samples).unsqueeze(1)
-    for _ in range(int(config["epochs"])):
-        for row_sets in zip(*[batches.index_sets(trainer.generator) for trainer in trainers]):
-            # each seed's own sample, as flat rows s * samples + row of the (S, samples, ...) tensors
-            rows = (torch.stack(row_sets) + offsets).reshape(-1)
-            picked = {key: stacked.select_rows(value, rows) for key, value in obs.items()}
-            with stacked.precision_context(precision):
-                logits, values, aux_logits = networks[0].stacked_outputs(params, picked)
-            mb = MinibatchView(logits=logits.float(), values=values.float(),
-                               aux_logits=aux_logits.float() if aux_logits is not None else None,
-                               clip_eps=float(config["clip_eps"]), peer=peer(picked, precision),
-                               **{key: stacked.select_rows(value, rows) for key, value in records.items()})
-            terms = {t.name: LOSS_TERMS[t.name](mb) for t in stream.losses}
-            weights = {t.name: WEIGHTS[t.weight](mb, config) for t in stream.losses if t.weight}
-            loss = weighted_loss(terms, coefficients, weights)  # (S,): one loss per seed
-            norms = step_with(adam, params, loss, float(config["max_grad_norm"]))
-            for name, term_values in terms.items():
-                sums[name] += term_values.detach().mean(dim=-1)
-            stats.minibatch(mb, terms, weights_by_name(stream.losses, weights), norms)
-            steps += 1
-    adam.write_back()
-    stacked.write_back(networks, params)
-    diagnostics = stats.per_seed(len(trainers))
-    return [{**{f"loss/{name}": float(total[s]) / max(steps, 1) for name, total in sums.items()}, **diagnostics[s]}
-            for s in range(len(trainers))]
-
-
-def step_with(adam: stacked.StackedAdam, params: stacked.Params, loss: torch.Tensor, max_norm: float) -> torch.Tensor:
-    """Gradients of every seed's loss (seeds share no parameter, so one backward of the sum gives
-    each its own), clipped per seed, then Adam; parameters no loss term reaches keep no gradient.
-    Returns each seed's gradient norm before clipping."""
-    trainable = list(params.values())
-    grads = torch.autograd.grad(loss.sum(), trainable, allow_unused=True)
-    present = [g for g in grads if g is not None]
-    norms = stacked.clip_grad_norms(present, max_norm)
-    adam.step(list(grads))
-    return norms
-
-
-def stacked_peer(trainers: list[Trainer], peer_name: str | None):
-    """A maker of lazily evaluated, cached, gradient-free peer outputs (logits, values) on a
-    minibatch, from the peers' parameters as they are now (ELF: the follower just updated)."""
-    if peer_name is None:
-        return lambda picked, precision: None
-    peers = [trainer.networks[peer_name] for trainer in trainers]
-    params = stacked.stack_parameters(peers, trainable=False)
-
-    def make(picked, precision):
-        cache: list = []
-
-        def outputs():
-            if not cache:
-                with torch.no_grad(), stacked.precision_context(precision):
-                    logits, values, _ = peers[0].stacked_outputs(params, picked)
-                cache.append((logits.float(), values.float()))
-            return cache[0]
-
-        return outputs
-
-    return make

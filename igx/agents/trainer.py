@@ -15,15 +15,13 @@ import torch
 
 import environments
 from igx.agents import spec
-from igx.agents.batching import make_batches
-from igx.agents.diagnostics import UpdateStats, rollout_stats, weights_by_name
+from igx.agents.diagnostics import rollout_stats
 from igx.agents.evaluate import EvalResult, evaluate
 from igx.agents.gae import compute_gae
 from igx.agents.nets import ActorCritic, build_network
 from igx.agents.policies import build_policy
 from igx.agents.rollout import Collector, Rollout, state_values
-from igx.agents.terms import LOSS_TERMS, MinibatchView, RolloutView, weighted_rewards
-from igx.agents.weights import WEIGHTS, weighted_loss
+from igx.agents.terms import RolloutView, once, weighted_rewards
 
 TRAIN_ENVS, EVAL_ENVS, LEARNER_RNG, EVAL_RNG = 0, 1, 2, 3
 
@@ -47,9 +45,18 @@ class StreamState:
     optimizer: torch.optim.Optimizer
 
 
-def flat(tensor: torch.Tensor) -> torch.Tensor:
-    """(T, N, ...) -> (T*N, ...)"""
-    return tensor.reshape(-1, *tensor.shape[2:])
+@dataclass(frozen=True)
+class StreamBatch:
+    """One stream's collection, ready to learn from (as Stable-Baselines3's RolloutBufferSamples):
+    the rollout, its shaped rewards, GAE advantages and value targets (all (T, N)), and the scales
+    recorded as `diag/` metrics, all computed before any network of the update learns."""
+
+    state: StreamState
+    rollout: Rollout
+    rewards: torch.Tensor
+    advantages: torch.Tensor
+    returns: torch.Tensor
+    diagnostics: dict[str, float]
 
 
 class Trainer:
@@ -112,22 +119,21 @@ class Trainer:
         progress = self.frames / float(self.config["frames"])
         return [s for s in self.streams if self.window(s.stream)[0] <= progress < self.window(s.stream)[1]]
 
-    def prepare(self, collected: list[tuple[StreamState, Rollout]]) -> list[tuple[StreamState, Rollout, tuple]]:
+    def prepare(self, streams: list[StreamState], rollouts: list[Rollout]) -> list[StreamBatch]:
         """The active streams' rollouts with their shaped rewards, advantages and returns (all
         computed before any network of this update learns)."""
-        self.share_episode_lengths(collected)
-        return [(s, r, self.advantages(s, r)) for s, r in collected]
+        self.share_episode_lengths(streams, rollouts)
+        return [self.advantages(state, rollout) for state, rollout in zip(streams, rollouts)]
 
-    def update(self) -> dict[str, float]:
-        """One collection per active stream, then one optimisation per active stream."""
-        from igx.agents.together import update_together
+    def count_update(self, frames: int) -> None:
+        """An update of `frames` frames (every active stream's collection) is done."""
+        self.frames += frames
+        self.updates += 1
 
-        return update_together([self])[0]
-
-    def share_episode_lengths(self, collected) -> None:
+    def share_episode_lengths(self, streams: list[StreamState], rollouts: list[Rollout]) -> None:
         """ELF's switching horizon follows the episodes of the stream training its peer network."""
-        by_network = {s.stream.network: r for s, r in collected}
-        for state, _ in collected:
+        by_network = {state.stream.network: rollout for state, rollout in zip(streams, rollouts)}
+        for state in streams:
             if state.stream.peer in by_network:
                 state.collector.policy.observe_peer_episodes(by_network[state.stream.peer].episode_lengths)
 
@@ -139,7 +145,7 @@ class Trainer:
                            expert_log_prob=rollout.expert_log_prob, terminated=rollout.terminated,
                            peer_values=once(lambda: state_values(peer, rollout)) if peer is not None else None)
 
-    def advantages(self, state: StreamState, rollout: Rollout):
+    def advantages(self, state: StreamState, rollout: Rollout) -> StreamBatch:
         """Shaped rewards, GAE advantages (own-step excluded terms removed) and value targets."""
         view = self.rollout_view(state, rollout)
         rewards = weighted_rewards(view, state.stream.rewards, self.config, names=None)
@@ -148,39 +154,8 @@ class Trainer:
         if state.stream.immediate_excluded:  # N-Distill: -H_{t+1} + r_t, the step's own CE taken out
             advantages = advantages - weighted_rewards(view, state.stream.rewards, self.config,
                                                        names=state.stream.immediate_excluded)
-        rollout.diagnostics = rollout_stats(view, state.stream.rewards, rollout.values, advantages,
-                                            state.collector.policy)
-        return rewards, advantages, rollout.values + advantages
-
-    def optimise(self, state: StreamState, rollout: Rollout, advantages, returns) -> dict[str, float]:
-        network = self.networks[state.stream.network]
-        peer = self.networks.get(state.stream.peer)
-        obs = {k: flat(v) for k, v in rollout.obs.items()}
-        records = {name: flat(t) for name, t in minibatch_records(rollout, advantages, returns).items()}
-        losses = state.stream.losses
-        coefficients = {t.name: float(self.config[t.coef]) for t in losses}
-        sums = {t.name: 0.0 for t in losses}
-        stats = UpdateStats()
-        batches = make_batches(network, rollout, int(self.config["minibatch_size"]), int(self.config.get("recurrence", 1)))
-        steps = 0
-        for _ in range(int(self.config["epochs"])):
-            for rows in batches.index_sets(self.generator):
-                logits, values, aux_logits = batches.outputs(network, obs, rows)
-                mb = MinibatchView(logits=logits, values=values, aux_logits=aux_logits,
-                                   clip_eps=float(self.config["clip_eps"]), peer=peer_outputs(peer, batches, obs, rows),
-                                   **{k: v[rows] for k, v in records.items()})
-                terms = {t.name: LOSS_TERMS[t.name](mb) for t in losses}
-                weights = {t.name: WEIGHTS[t.weight](mb, self.config) for t in losses if t.weight}
-                loss = weighted_loss(terms, coefficients, weights)
-                state.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                norm = torch.nn.utils.clip_grad_norm_(network.parameters(), float(self.config["max_grad_norm"]))
-                state.optimizer.step()
-                for name, term_values in terms.items():
-                    sums[name] += float(term_values.detach().mean())
-                stats.minibatch(mb, terms, weights_by_name(losses, weights), norm)
-                steps += 1
-        return {**{f"loss/{name}": total / max(steps, 1) for name, total in sums.items()}, **stats.per_seed(1)[0]}
+        diagnostics = rollout_stats(view, state.stream.rewards, rollout.values, advantages, state.collector.policy)
+        return StreamBatch(state, rollout, rewards, advantages, rollout.values + advantages, diagnostics)
 
     def evaluate(self) -> EvalResult:
         return evaluate(self.deployed, self.eval_env, self.eval_generator, self.frames,
@@ -221,50 +196,6 @@ class Trainer:
         self.eval_generator.set_state(state["eval_generator"])
 
 
-def minibatch_records(rollout: Rollout, advantages: torch.Tensor, returns: torch.Tensor) -> dict[str, torch.Tensor]:
-    """The (T, N) records a loss term reads besides the network's outputs, by MinibatchView field."""
-    return {"actions": rollout.actions, "expert": rollout.expert, "old_log_prob": rollout.log_probs,
-            "old_values": rollout.values, "advantages": advantages, "returns": returns,
-            "controlled": rollout.controlled}
-
-
-def once(compute):
-    """`compute`, called at most once: later calls return the first result."""
-    cache: list = []
-
-    def cached():
-        if not cache:
-            cache.append(compute())
-        return cache[0]
-
-    return cached
-
-
 def close_env(env) -> None:
     if hasattr(env, "close"):
         env.close()
-
-
-def peer_outputs(peer: ActorCritic | None, batches, obs: dict[str, torch.Tensor], rows: torch.Tensor):
-    """A lazily evaluated, cached, gradient-free (logits, values) of the peer network on a minibatch
-    (recurrent: over the same sequences, from the memory before each step)."""
-    if peer is None:
-        return None
-    cache: list = []
-
-    def outputs():
-        if not cache:
-            with torch.no_grad():
-                cache.append(batches.outputs(peer, obs, rows)[:2])
-        return cache[0]
-
-    return outputs
-
-
-def episode_metrics(rollout: Rollout, rewards: torch.Tensor) -> dict[str, float]:
-    metrics = {"train/reward_mean": float(rewards.mean())}
-    if rollout.episode_returns:
-        metrics["train/return_mean"] = float(np.mean(rollout.episode_returns))
-        metrics["train/episode_length_mean"] = float(np.mean(rollout.episode_lengths))
-        metrics["train/success_rate"] = float(np.mean(rollout.episode_successes))
-    return metrics

@@ -115,10 +115,10 @@ def library_sections(timer: SectionTimer) -> Iterator[None]:
 def instrument_igx(timer: SectionTimer, trainers: list) -> None:
     """Wrap the update pieces of trainers stepped together (one: a lone run): the group functions,
     the trainers' instances, and the loss-term table of this process."""
-    from igx.agents import group_rollout, rollout, stacked, terms, together, weights
+    from igx.agents import group_rollout, optimise, rollout, stacked, terms, together, weights
 
     timer.patch(together, "update_together", "update")
-    timer.patch(together, "optimise_stacked", "optimise")
+    timer.patch(optimise, "optimise", "optimise")  # one loop for both kinds of learner
     timer.patch(together, "collect_together", "collect")
     timer.patch(together.GroupAnswer, "__call__", "forward")  # recurrent networks, seed by seed
     timer.patch(together.GroupAnswer, "all", "forward")  # feed-forward: every seed in one pass
@@ -131,12 +131,11 @@ def instrument_igx(timer: SectionTimer, trainers: list) -> None:
     timer.patch(stacked.StackedAdam, "step", "adam_step")
     timer.patch(rollout, "pick", "log_prob")
     timer.patch(rollout, "to_tensors", "to_tensors")
-    timer.patch(together, "weighted_loss", "weighted_loss")
+    timer.patch(optimise, "weighted_loss", "weighted_loss")
     timer.patch_table(terms.LOSS_TERMS, "loss_terms")
     timer.patch_table(weights.WEIGHTS, "loss_weights")
     for trainer in trainers:
         timer.patch(trainer, "advantages", "advantages")
-        timer.patch(trainer, "optimise", "optimise")  # recurrent networks
         for network in trainer.networks.values():
             timer.patch(network, "forward", "forward")
             timer.patch(network, "outputs", "forward")

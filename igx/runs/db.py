@@ -303,7 +303,7 @@ def _install_sqlite_hooks(engine: Engine) -> None:
         cursor.execute("PRAGMA foreign_keys=ON")  # per connection; the cascades depend on it
         # FULL: every commit is fsynced before it returns. Under WAL, NORMAL lets the last commits
         # roll back after a power loss while the checkpoints they describe (fsynced) survive. The
-        # cost, one fsync a commit, is what `python -m igx.runs.loadbench --writes-only` measures.
+        # cost, one fsync a commit, is what `python -m igx.bench.registry_load --writes-only` measures.
         cursor.execute("PRAGMA synchronous=FULL")
         cursor.close()
 

@@ -91,7 +91,8 @@ def test_n_distill_skip_immediate_reward_against_hand_computation():
                       next_values=next_values, env_rewards=env_r, terminated=done, truncated=torch.zeros_like(done),
                       expert=torch.ones(2, 1, dtype=torch.long), expert_log_prob=logp_e,
                       controlled=torch.ones(2, 1, dtype=torch.bool), last_obs={}, truncations=[])
-    rewards, trainer_advantages, returns = trainer.advantages(trainer.streams[0], rollout)
+    batch = trainer.advantages(trainer.streams[0], rollout)
+    rewards, trainer_advantages, returns = batch.rewards, batch.advantages, batch.returns
     assert rewards.squeeze(1).tolist() == pytest.approx([-0.05, 0.85])
     assert trainer_advantages.squeeze(1).tolist() == pytest.approx([0.709325, 0.8], abs=1e-6)
     assert returns.squeeze(1).tolist() == pytest.approx([0.809325, 1.0], abs=1e-6)

@@ -1,4 +1,4 @@
-"""What the load benchmark (`python -m igx.runs.loadbench`) found, guarded in the default suite:
+"""What the load benchmark (`python -m igx.bench.registry_load`) found, guarded in the default suite:
 `igx ls -q` must not decode every run's configuration (list_run_ids), and a claim among given ids
 must not walk every older queued run (planner statistics after enqueueing)."""
 

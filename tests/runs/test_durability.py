@@ -27,7 +27,7 @@ def test_every_registry_connection_fsyncs_each_commit(tmp_path):
 
 def test_the_load_benchmark_reports_write_throughput(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-    done = subprocess.run([sys.executable, "-m", "igx.runs.loadbench", "--path", str(tmp_path / "bench"),
+    done = subprocess.run([sys.executable, "-m", "igx.bench.registry_load", "--path", str(tmp_path / "bench"),
                            "--writes-only", "--writers", "2", "--flushes", "3", "--rows-per-flush", "16"],
                           env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

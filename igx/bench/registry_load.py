@@ -1,7 +1,8 @@
-"""Load benchmark: a registry of 100,000 runs and 10 million metric rows, then the listing commands
-timed as a user runs them.
+"""Registry load benchmark: 100,000 runs and 10 million metric rows, then igx's listings timed.
 
-    python -m igx.runs.loadbench [--path /tmp/igx-loadbench] [--refill] [--repeats 3] [--writes-only]
+A registry of that size is filled, then the listing commands are timed as a user runs them.
+
+    python -m igx.bench.registry_load [--path /tmp/igx-loadbench] [--refill] [--repeats 3] [--writes-only]
 
 The registry is filled through the public API only (add_runs, claim, set_status, add_evaluations,
 add_metrics in chunks) and kept under --path between invocations: filling takes minutes, timing
@@ -10,10 +11,12 @@ seconds. Targets: `igx ls` under 1 s, `igx ls --all -q` under 3 s, `igx show` un
 user waits for) and beside it the same command on an empty registry (interpreter and imports), so
 the part that grows with the registry can be told apart.
 
-Beside the reads, the write throughput: --writers processes, each flushing metric rows the way a
-worker's sink does (one `add_metrics` of --rows-per-flush rows, then one `update_progress`: two
-commits a flush) into a fresh registry of its own, all at once. That is the figure the registry's
-durability setting (`PRAGMA synchronous`, see db.py) costs: every commit waits for its fsync.
+Beside the reads, the write throughput (`registry_writes`): --writers processes, each flushing
+metric rows the way a worker's sink does, all at once; --writes-only measures nothing else.
+
+The commands are timed through `igx` itself (`python -m igx ...`, and `igx.cli.app` in this
+process): a benchmark of the CLI may import it, while `igx.runs` never does (docs/design.md
+"Dependency rules").
 """
 
 from __future__ import annotations
@@ -28,17 +31,17 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from igx.bench.registry_writes import FLUSHES, METRIC_KEYS, ROWS_PER_FLUSH, WRITERS, write_throughput
+
 RUNS = 100_000
 METRIC_ROWS = 10_000_000
 SEEDS_PER_GROUP = 10
 COMPARE_ENV, COMPARE_SEEDS = "late_explore", 80  # 9 algorithms x 80 seeds = the 720 compared
 EVALUATION_POINTS = 16
 OTHER_RUNS_WITH_EVALUATIONS = 10_000
-METRIC_KEYS = 8
 METRIC_CHUNK = 4_000  # rows per add_metrics call: 500 updates of 8 keys, a long run's history
 ADD_CHUNK = 1_000
 DEAD_OWNER = (3_999_999, 1.0)  # a pid and start time no live process has: its runs read `lost`
-WRITERS, FLUSHES, ROWS_PER_FLUSH = 4, 200, 64  # 64 rows: 8 updates of 8 keys, a 2 s flush of a fast run
 TARGETS = {"ls": 1.0, "ls --all -q": 3.0, "show": 0.5, "compare (720 runs)": 5.0}
 
 
@@ -56,9 +59,9 @@ def status_of(index: int) -> str:
 
 def planned_groups(population: Population):
     """(algo, env, overrides, seeds) per group: the compared grid last, so it is the most recent."""
-    from igx.report import grid
+    from igx.algorithms import figure2_ids
 
-    algos = [style.id for style in grid.FIGURE2_ALGORITHMS]
+    algos = figure2_ids()
     envs = ["single_branch", "backtrack_1", "backtrack_2", "early_explore_1", "early_explore_2",
             "early_explore_3", "open", "example_1", "example_2", "example_3", "example_4"]
     others = (population.runs - population.compare_runs) // SEEDS_PER_GROUP
@@ -224,68 +227,8 @@ def report(path: Path, repeats: int) -> dict:
             "load_average": os.getloadavg(), "commands": rows}
 
 
-def write_flushes(url: str, run_id: str, flushes: int, rows: int, start, results) -> None:
-    """One writer process: `flushes` sink flushes, each timed; the timings go to `results`."""
-    from igx.runs.registry import Registry
-
-    keys = [f"loss/term{k}" for k in range(METRIC_KEYS)]
-    updates = max(1, rows // METRIC_KEYS)  # rows are METRIC_KEYS keys per update
-    with Registry(url) as registry:
-        start.wait()  # every writer is connected: they begin together
-        seconds = []
-        for flush in range(flushes):
-            batch = [(keys[r % METRIC_KEYS], 128 * (flush * updates + r // METRIC_KEYS + 1), float(r))
-                     for r in range(rows)]
-            began = time.monotonic()
-            registry.add_metrics(run_id, batch)
-            registry.update_progress(run_id, frames=128 * (flush + 1) * updates)
-            seconds.append(time.monotonic() - began)
-    results.put(seconds)
-
-
-def write_throughput(folder: Path, writers: int, flushes: int, rows: int) -> dict:
-    """`writers` processes flushing at once into a fresh registry under `folder`: rows and commits
-    per second over the whole burst, and each flush's latency (median, 99th percentile)."""
-    import multiprocessing
-
-    from igx.runs.registry import Registry
-
-    folder.mkdir(parents=True, exist_ok=True)
-    for suffix in ("", "-wal", "-shm"):
-        Path(f"{folder / 'registry.db'}{suffix}").unlink(missing_ok=True)
-    url = f"sqlite:///{folder / 'registry.db'}"
-    with Registry(url) as registry:
-        run_ids = [run.id for run in enqueue_writers(registry, writers)]
-    context = multiprocessing.get_context("spawn")  # fresh interpreters, like workers
-    start, results = context.Barrier(writers + 1), context.Queue()
-    processes = [context.Process(target=write_flushes, args=(url, run_id, flushes, rows, start, results))
-                 for run_id in run_ids]
-    for process in processes:
-        process.start()
-    start.wait()
-    began = time.monotonic()
-    latencies = sorted(s for _ in processes for s in results.get())
-    elapsed = time.monotonic() - began
-    for process in processes:
-        process.join()
-    return {"writers": writers, "flushes_per_writer": flushes, "rows_per_flush": rows,
-            "seconds": elapsed, "rows_per_second": writers * flushes * rows / elapsed,
-            "commits_per_second": 2 * writers * flushes / elapsed,
-            "flush_median_ms": 1000 * statistics.median(latencies),
-            "flush_p99_ms": 1000 * latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))]}
-
-
-def enqueue_writers(registry, writers: int) -> list:
-    from igx.agents.config import resolve
-    from igx.runs.records import NewRun
-
-    resolved = resolve("ppo", "example_1", "graph", {"frames": 65536})
-    return registry.add_runs([NewRun(resolved.group, "ppo", "example_1", seed, 65536, {**resolved.config, "seed": seed})
-                              for seed in range(writers)])
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m igx.runs.loadbench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m igx.bench.registry_load", description=__doc__.splitlines()[0])
     parser.add_argument("--path", type=Path, default=Path("/tmp/igx-loadbench"), help="where the filled registry is kept")
     parser.add_argument("--refill", action="store_true", help="fill a new registry even if one is kept there")
     parser.add_argument("--repeats", type=int, default=3, help="timings per command (the median is reported)")
