@@ -10,6 +10,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from igx.cli import output
+from igx.cli.choices import complete_environment
 
 envs_app = typer.Typer(help="The paper's environments with their exact reference values.", invoke_without_command=True,
                        no_args_is_help=False)
@@ -51,20 +52,32 @@ def envs_command(ctx: typer.Context, as_json: bool = typer.Option(False, "--json
     if as_json:
         output.print_json([env_json(i) for i in infos])
         return
-    table = Table(title="environments (V*_L: agent-optimal upper bound, full memory)", title_justify="left")
-    for column in ("id", "paper name", "gym id", "family", "size", "max_steps", "V_E", "V*_L", "gap"):
-        table.add_column(column)
-    for i in infos:
-        table.add_row(*(escape(str(cell)) for cell in (i.id, i.paper_name, i.gym_id, i.family, i.size)),
-                      str(i.max_steps), fmt_value(i.v_expert), fmt_value(i.v_agent_optimal), fmt_value(i.gap))
-    output.stdout.print(table)
+    output.stdout.print(environments_table(infos))
     output.stdout.print("ViZDoom rooms have no exact values: the expert's measured success rate "
                         "is their reference (`igx envs --json`: expert_success_rate).", highlight=False)
 
 
+def environments_table(infos) -> Table:
+    """Readable in 80 columns: the gymnasium id sits under the igx id and the family under the
+    paper name, so no column needs to be cut."""
+    table = Table(title="environments (V*_L: agent-optimal upper bound, full memory)", title_justify="left",
+                  box=None, pad_edge=False, header_style="bold underline")
+    for column in ("id / gym id", "paper name", "size", "max steps", "V_E", "V*_L", "gap"):
+        numeric = column in ("max steps", "V_E", "V*_L", "gap")
+        # ids and values are single words: the paper name and size wrap instead
+        table.add_column(column, justify="right" if numeric else "left",
+                         no_wrap=column in ("id / gym id", "V_E", "V*_L", "gap"),
+                         max_width={"paper name": 11, "size": 10}.get(column))
+    for i in infos:
+        table.add_row(f"[bold]{escape(i.id)}[/bold]\n[dim]{escape(i.gym_id)}[/dim]",
+                      f"{escape(i.paper_name)}\n[dim]({escape(i.family)})[/dim]", escape(str(i.size)),
+                      str(i.max_steps), fmt_value(i.v_expert), fmt_value(i.v_agent_optimal), fmt_value(i.gap))
+    return table
+
+
 @envs_app.command("show")
 def envs_show(
-    env: str = typer.Argument(..., help="Environment id (e.g. late_explore)."),
+    env: str = typer.Argument(..., autocompletion=complete_environment, help="Environment id (e.g. late_explore)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Where to write the PNG (default $IGX_HOME/figures/<id>.png)."),
 ) -> None:
     """Print the map as text and its expert path, and write a picture of it (PNG)."""
@@ -130,24 +143,46 @@ def algos_command(as_json: bool = typer.Option(False, "--json", help="Print the 
     if as_json:
         output.print_json(rows)
         return
-    table = Table(title="algorithms (override any coefficient with --set name=value)", title_justify="left", show_lines=True)
-    for column in ("id", "paper name", "stream", "data policy", "loss terms", "reward terms", "window"):
-        table.add_column(column)
-    for row in rows:
-        for index, stream in enumerate(row["streams"]):
-            first = index == 0
-            table.add_row(
-                row["id"] + (f"\n({', '.join(row['aliases'])})" if first and row["aliases"] else "") if first else "",
-                row["paper_name"] if first else "",
-                stream["name"], stream["data_policy"],
-                "\n".join(f"{t['coef']}={t['value']:g} x {t['term']}" + (f" ({t['weight']} weight)" if t["weight"] else "")
-                          for t in stream["losses"]),
-                "\n".join(f"{t['coef']}={t['value']:g} x {t['term']}" for t in stream["rewards"]) or "-",
-                f"{stream['window'][0]:g}-{stream['window'][1]:g}",
-            )
-    output.stdout.print(table)
+    output.stdout.print(algorithms_table(rows))
     for row in rows:  # the notes say what each row does and where it departs from the original
         terms = {t["coef"] for s in row["streams"] for t in (*s["losses"], *s["rewards"])}
         others = {k: v for k, v in row["coefficients"].items() if k not in terms}
         extra = " (also " + ", ".join(f"{k}={v:g}" for k, v in others.items()) + ")" if others else ""
-        output.stdout.print(f"[bold]{escape(row['id'])}[/bold]: {escape(row['notes'] + extra)}", highlight=False)
+        aliases = f" (also {', '.join(row['aliases'])})" if row["aliases"] else ""
+        output.stdout.print(f"[bold]{escape(row['id'])}[/bold]{escape(aliases)}: {escape(row['notes'] + extra)}",
+                            highlight=False)
+
+
+def algorithms_table(rows: list[dict]) -> Table:
+    """One row per stream, readable in 80 columns: an algorithm's id and paper name share a column,
+    its loss and reward terms another (the longest term still fits whole)."""
+    table = Table(title="algorithms (override any coefficient with --set name=value)", title_justify="left",
+                  show_lines=True)
+    # the longest id is 19 characters: the paper name wraps below it, leaving the terms room
+    table.add_column("algorithm", max_width=22)
+    table.add_column("stream")
+    table.add_column("terms")
+    for row in rows:
+        for index, stream in enumerate(row["streams"]):
+            table.add_row(algorithm_cell(row) if index == 0 else "", stream_cell(stream), terms_cell(stream))
+    return table
+
+
+def algorithm_cell(row: dict) -> str:
+    return f"[bold]{escape(row['id'])}[/bold]\n{escape(row['paper_name'])}"  # aliases: in the notes below
+
+
+def stream_cell(stream: dict) -> str:
+    start, end = stream["window"]
+    return f"{escape(stream['name'])}\ndata: {escape(stream['data_policy'])}\nwindow {start:g}-{end:g}"
+
+
+def terms_cell(stream: dict) -> str:
+    """'loss' then its terms, 'reward' then its terms: coef=value x term (weight)."""
+    lines = ["loss"]
+    for t in stream["losses"]:
+        weight = f" ({t['weight']} weight)" if t["weight"] else ""
+        lines.append(f"  {t['coef']}={t['value']:g} x {t['term']}{weight}")
+    lines.append("reward" if stream["rewards"] else "reward -")
+    lines += [f"  {t['coef']}={t['value']:g} x {t['term']}" for t in stream["rewards"]]
+    return escape("\n".join(lines))

@@ -11,6 +11,7 @@ from typing import Optional
 import typer
 
 from igx.cli import output
+from igx.cli.choices import complete_algorithm, complete_environment, complete_group
 from igx.errors import ConfigError
 
 FORMATS = ("json", "csv", "markdown", "latex")
@@ -32,7 +33,8 @@ def resolve_envs(names: list[str] | None) -> list[str] | None:
         try:
             resolved.append(environments.resolve_env_id(name))
         except environments.UnknownEnvironment as exc:
-            raise ConfigError(f"{exc} (or a ViZDoom room: {', '.join(rooms)})") from None
+            unbuilt = [room for room in rooms if room not in exc.valid_ids]  # the catalog lists built ones
+            raise ConfigError(f"{exc}" + (f" (or a ViZDoom room: {', '.join(unbuilt)})" if unbuilt else "")) from None
     return resolved
 
 
@@ -49,20 +51,32 @@ def resolve_algos(names: list[str] | None) -> list[str] | None:
         if key in known:
             resolved.append(key)
             continue
-        from igx.cli.choices import resolve_algorithm
+        from igx.agents import spec
+        from igx.cli.choices import did_you_mean, resolve_algorithm
 
         try:
             resolved.append(resolve_algorithm(key))
         except ConfigError:
-            raise ConfigError(f"unknown algorithm {name!r}; valid: {', '.join(known)}") from None
+            hint = did_you_mean(key, [*known, *spec.lookup_table()])
+            raise ConfigError(f"unknown algorithm {name!r}{hint}; valid: {', '.join(known)}") from None
     return resolved
 
 
 def chosen_format(as_json: bool, as_csv: bool, as_markdown: bool, as_latex: bool) -> str | None:
-    chosen = [name for name, flag in zip(FORMATS, (as_json, as_csv, as_markdown, as_latex)) if flag]
-    if len(chosen) > 1:
-        raise ConfigError(f"choose one output format, not {' and '.join('--' + c for c in chosen)}")
-    return chosen[0] if chosen else None
+    flags = {f"--{name}": given for name, given in zip(FORMATS, (as_json, as_csv, as_markdown, as_latex))}
+    chosen = output.one_output_format(flags)
+    return None if chosen is None else chosen.removeprefix("--")
+
+
+def resolve_groups(registry, prefixes: list[str] | None) -> tuple[list[str] | None, list[str]]:
+    """Full group hashes for hashes or unique prefixes (ConfigError naming an ambiguous one's
+    candidates), and the `--group X` filters that match no group: those stay as typed in the
+    list, where they select nothing."""
+    if not prefixes:
+        return None, []
+    found = {prefix: registry.resolve_group(prefix) for prefix in dict.fromkeys(prefixes)}
+    unmatched = [f"--group {prefix}" for prefix, group in found.items() if group is None]
+    return list(dict.fromkeys(group or prefix for prefix, group in found.items())), unmatched
 
 
 def check_gates(min_seeds: int, min_frames_fraction: float) -> None:
@@ -105,9 +119,9 @@ def compare_command(
     claims: bool = typer.Option(False, "--claims", help="Evaluate every claim of the paper (S1-S4, M1-M10, V1-V2, G1-G2) against the registry."),
     band: str = typer.Option("ci", "--band", help="Figure band: 'ci' (95% bootstrap CI of the mean over seeds) or 'std' (the paper's +/- population std)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Where to save the figure (PNG and PDF; a .png/.pdf suffix or a directory); default $IGX_HOME/figures/figure2."),
-    envs: Optional[list[str]] = typer.Option(None, "--env", help="Only this environment (repeatable)."),
-    algos: Optional[list[str]] = typer.Option(None, "--algo", help="Only this algorithm (repeatable)."),
-    groups: Optional[list[str]] = typer.Option(None, "--group", help="Only this configuration group (hash, see `igx ls --json`; repeatable). Naming groups lets claims compare non-default configurations."),
+    envs: Optional[list[str]] = typer.Option(None, "--env", autocompletion=complete_environment, help="Only this environment (repeatable)."),
+    algos: Optional[list[str]] = typer.Option(None, "--algo", autocompletion=complete_algorithm, help="Only this algorithm (repeatable)."),
+    groups: Optional[list[str]] = typer.Option(None, "--group", autocompletion=complete_group, help="Only this configuration group (its hash or a unique prefix, see `igx ls`; repeatable). Naming groups lets claims compare non-default configurations."),
     frames_at: Optional[int] = typer.Option(None, "--frames-at", help="Use only evaluation points at frames <= N."),
     include_running: bool = typer.Option(False, "--include-running", help="Count running, interrupted and lost runs too (their points so far); default: finished runs only."),
     min_seeds: int = typer.Option(3, "--min-seeds", help="Claims: seeds every compared cell needs for a verdict (else 'insufficient evidence')."),
@@ -125,7 +139,9 @@ def compare_command(
     A claim is judged only on enough evidence (--min-seeds, --min-frames-fraction, igx's default
     configuration unless --group names the groups, comparable cells); otherwise it reads
     'insufficient evidence' with the `igx run` lines that would decide it. Verdicts below the
-    paper's full protocol say so: 'supported (reduced: 3 seeds)'."""
+    paper's full protocol say so: 'supported (reduced: 3 seeds)'.
+
+    Several configuration groups of one environment x algorithm get a column per differing key."""
     check_options(figure, claims, band, resamples, frames_at)
     check_gates(min_seeds, min_frames_fraction)
     fmt = chosen_format(as_json, as_csv, as_markdown, as_latex)
@@ -134,10 +150,16 @@ def compare_command(
     from igx.report.evidence import Gates
     from igx.report.stats import Bootstrap
 
-    query = Query(resolve_envs(envs), resolve_algos(algos), list(dict.fromkeys(groups)) if groups else None,
-                  include_running, frames_at, default_configuration)
-    bootstrap = Bootstrap(resamples=resamples, seed=bootstrap_seed)
+    env_ids, algo_ids = resolve_envs(envs), resolve_algos(algos)
     registry = open_registry_for_reading()
+    group_hashes, unmatched = resolve_groups(registry, groups)
+    if len(unmatched) < len(group_hashes or []):  # some named groups exist: say which do not
+        for filter_text in unmatched:
+            output.notice(output.no_runs_message([filter_text]))
+    query = Query(env_ids, algo_ids, group_hashes, include_running, frames_at, default_configuration)
+    filters = output.typed_filters([("--env", envs), ("--algo", algos), ("--group", groups),
+                                    ("--frames-at", frames_at)])
+    bootstrap = Bootstrap(resamples=resamples, seed=bootstrap_seed)
     if figure is not None:
         if fmt not in (None, "json"):
             raise ConfigError(f"--figure writes PNG and PDF; --{fmt} applies to tables (use --json or nothing)")
@@ -149,7 +171,8 @@ def compare_command(
     else:
         from igx.report.pipeline import compare
 
-        print_comparison(compare(registry, query, bootstrap), fmt)
+        comparison = compare(registry, query, bootstrap)
+        print_comparison(comparison, fmt, lambda: nothing_to_compare(registry, filters, include_running))
 
 
 def draw_figure(registry, query, band: str, bootstrap, out: Path | None, fmt: str | None) -> None:
@@ -202,16 +225,41 @@ def print_tables(tables, notes: list[str], fmt: str | None, rows_for_csv) -> Non
         output.notice(note)  # shown literally: "[group abc]" is no markup
 
 
-def print_comparison(comparison, fmt: str | None) -> None:
+def nothing_to_compare(registry, filters: list[str], include_running: bool) -> str:
+    """Why the comparison is empty: the filters matched nothing, only unfinished runs exist, or
+    there are no runs at all."""
+    if filters:
+        return output.no_runs_message(filters)
+    if not include_running and registry.list_run_ids(limit=1):
+        return "no finished runs to compare (--include-running counts running, interrupted and lost runs too)"
+    return output.no_runs_message([])
+
+
+def print_comparison(comparison, fmt: str | None, why_empty) -> None:
     from igx.report import tables
 
     if fmt == "json":
         output.print_json(comparison.to_json())
         return
     if not comparison.summaries:
-        output.notice("no runs to compare (start some with `igx run`, or check the filters)")
-    print_tables(tables.comparison_tables(comparison) if comparison.summaries else [],
-                 comparison.notes, fmt, lambda: tables.tidy_rows(comparison))
+        output.notice(why_empty())
+    shown = with_differing_columns(tables.comparison_tables(comparison), comparison) if comparison.summaries else []
+    print_tables(shown, comparison.notes, fmt, lambda: tables.tidy_rows(comparison))
+
+
+def with_differing_columns(models, comparison):
+    """The per-cell table (the first) gains a column per configuration key that differs between
+    the groups of one environment x algorithm, after the algorithm; the others are unchanged."""
+    cells = [summary.cell for summary in comparison.summaries]
+    keys = output.differing_config_keys([((c.env, c.algo), c.group, c.config) for c in cells])
+    if not keys or not models:
+        return models
+    first = models[0]
+    at = first.columns.index("algo") + 1
+    first.columns[at:at] = keys
+    for row, cell in zip(first.rows, cells):
+        row[at:at] = [output.fmt_config_value(cell.config.get(key)) for key in keys]
+    return models
 
 
 def print_claims(report, fmt: str | None) -> None:

@@ -16,13 +16,15 @@ from typing import Optional
 import typer
 
 from igx.cli import output
+from igx.cli.choices import complete_run_id
 from igx.cli.run import STORAGE_OPTION
 from igx.errors import ConfigError
 
 EXIT_DELETION_FAILED = 1
 
 
-def stop_command(ids: list[str] = typer.Argument(..., help="Run ids (or unique prefixes) to stop.")) -> None:
+def stop_command(ids: list[str] = typer.Argument(..., autocompletion=complete_run_id,
+                                                 help="Run ids (or unique prefixes) to stop.")) -> None:
     """Ask running workers to checkpoint and stop, and cancel queued runs; both become
     `interrupted` (resumable)."""
     from igx.runs.registry import Registry
@@ -52,7 +54,7 @@ class Deletion:
 
 
 def rm_command(
-    ids: list[str] = typer.Argument(..., help="Run ids (or unique prefixes) to delete."),
+    ids: list[str] = typer.Argument(..., autocompletion=complete_run_id, help="Run ids (or unique prefixes) to delete."),
     yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask for confirmation."),
     force: bool = typer.Option(False, "--force", help="Also delete runs that are running"
                                " (their workers stop training them at the next update)."),

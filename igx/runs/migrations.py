@@ -39,7 +39,13 @@ def _v2_owner_machine_and_progress(conn: Connection) -> None:
             conn.execute(sa.text(f"ALTER TABLE {schema.runs.name} ADD COLUMN {name} {kind}"))
 
 
-MIGRATIONS: list[MigrationStep] = [_v2_owner_machine_and_progress]
+def _v3_tags_and_notes(conn: Connection) -> None:
+    """Version 3: `igx tag` and `igx note` (two new tables; no existing row changes)."""
+    for table in (schema.run_tags, schema.run_annotations):
+        table.create(conn, checkfirst=True)
+
+
+MIGRATIONS: list[MigrationStep] = [_v2_owner_machine_and_progress, _v3_tags_and_notes]
 
 VERSION_KEY = "schema_version"
 _PG_SCHEMA_LOCK = 0x1C5_0001  # pg_advisory_xact_lock key: "igx schema"

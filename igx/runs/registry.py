@@ -30,6 +30,7 @@ from igx.runs.schema import evaluation_values
 from igx.runs.schema import evaluations, event_from_row, event_row, run_row, fresh_run_ids
 from igx.runs.schema import metrics, new_run_row, resolve_run_id, run_from_row, run_record, runs
 from igx.runs.schema import runs_by_group_seed, select_runs, status_events
+from igx.runs.tags import RunFinding, tag_filter
 
 __all__ = ["HEARTBEAT_SECONDS", "LOST_AFTER_SECONDS", "Registry"]
 
@@ -39,7 +40,8 @@ def _now() -> datetime:
 
 
 def database_now(conn: Connection) -> datetime:
-    """The registry's one clock (decisions.md): a database server's own time, so that a client
+    """The registry's one clock (docs/decisions.md "Heartbeats, lost and stalled runs"): a
+    database server's own time, so that a client
     whose clock is off can neither make a live run look lost nor a dead one alive; SQLite has no
     server, and every writer shares this machine's clock."""
     if conn.dialect.name == "postgresql":
@@ -64,7 +66,7 @@ def _check_claim(conn: Connection, run_id: str, claim: str | None, what: str) ->
         raise ClaimLost(run_id, what)
 
 
-class Registry:
+class Registry(RunFinding):  # tags, notes, group prefixes: igx/runs/tags.py
     def __init__(self, url: str | None = None, *, retry_seconds: float = RETRY_SECONDS) -> None:
         """Open (creating or migrating) the registry at `url`, default `paths.database_url()`."""
         if url is None and not paths.url_is_explicit():
@@ -147,9 +149,11 @@ class Registry:
         env: str | None = None,
         group: str | None = None,
         limit: int | None = 50,
+        tags: dict[str, str] | None = None,
     ) -> list[Run]:
-        """Most recent first; `status` (one or several) matches the effective status."""
-        listed = self._listed_rows(list(runs.c), status, algo, env, group, limit)
+        """Most recent first; `status` (one or several) matches the effective status; `tags`
+        keeps the runs that carry every one of those key=value tags."""
+        listed = self._listed_rows(list(runs.c), status, algo, env, group, limit, tags)
         return [run_from_row(row, status=effective) for row, effective in listed]
 
     def list_run_ids(
@@ -160,19 +164,21 @@ class Registry:
         env: str | None = None,
         group: str | None = None,
         limit: int | None = 50,
+        tags: dict[str, str] | None = None,
     ) -> list[str]:
         """The ids `list_runs` returns, in its order, without reading whole rows: decoding every
         run's configuration is most of the time `list_runs` takes on 100,000 runs (`igx ls -q`)."""
         columns = [runs.c.id, *(runs.c[name] for name in LIVENESS_COLUMNS)]
-        return [row["id"] for row, _ in self._listed_rows(columns, status, algo, env, group, limit)]
+        return [row["id"] for row, _ in self._listed_rows(columns, status, algo, env, group, limit, tags)]
 
-    def _listed_rows(self, columns, status, algo, env, group, limit) -> list[tuple[RowMapping, str]]:
+    def _listed_rows(self, columns, status, algo, env, group, limit, tags=None) -> list[tuple[RowMapping, str]]:
         """(row, effective status) of the runs the filters select, most recent first."""
         wanted = parse_statuses(status)
         query = sa.select(*columns).order_by(runs.c.created_at.desc(), runs.c.id)
         for column, value in ((runs.c.algo, algo), (runs.c.env, env), (runs.c.group_hash, group)):
             if value is not None:
                 query = query.where(column == value)
+        query = query.where(*tag_filter(tags or {}))
         # running, stalled and lost are told apart only after reading, so then the limit must wait
         derived = {"running", "stalled", "lost"}
         limit_after_reading = wanted is not None and bool(wanted & derived)
@@ -370,7 +376,7 @@ class Registry:
 
     def record_checkpoint(self, run_id: str, *, path: str, sha256: str, frames: int,
                           claim: str | None = None) -> None:
-        """Point the run at a checkpoint already written durably (conventions.md, point 6)."""
+        """Point the run at a checkpoint already written durably (docs/decisions.md "Checkpoints")."""
         values = dict(checkpoint_path=path, checkpoint_sha256=sha256, checkpoint_frames=int(frames))
         self._update(run_id, values, what="record a checkpoint", claim=claim)
         fault_point("checkpoint_recorded")

@@ -129,6 +129,28 @@ metrics = sa.Table(
     sa.Column("value", sa.Float, nullable=True),  # SQLite stores a NaN (a diverged loss) as NULL
 )
 
+# schema version 3: what people write on runs to find them again. A tag is one value per (run, key),
+# set and removed by `igx tag`; a note is appended by `igx note` and never rewritten. Both live
+# outside `runs`, so writing them never touches a row a worker is updating under its claim.
+run_tags = sa.Table(
+    "run_tags",
+    metadata,
+    sa.Column("run_id", RUN_ID, sa.ForeignKey("runs.id", **CASCADE_TO_RUN), primary_key=True),
+    sa.Column("key", sa.String(64), primary_key=True),
+    sa.Column("value", sa.Text, nullable=False),
+    sa.Index("ix_run_tags_key_value", "key", "value"),  # `igx ls --tag key=value`
+)
+
+run_annotations = sa.Table(  # the notes of `igx note`
+    "run_annotations",
+    metadata,
+    sa.Column("id", sa.Integer, primary_key=True, autoincrement=True),
+    sa.Column("run_id", RUN_ID, sa.ForeignKey("runs.id", **CASCADE_TO_RUN), nullable=False),
+    sa.Column("at", UTCDateTime, nullable=False),
+    sa.Column("text", sa.Text, nullable=False),
+    sa.Index("ix_run_annotations_run", "run_id", "at"),
+)
+
 IGX_TABLES = frozenset(metadata.tables)
 MIN_PREFIX = 4  # shortest id prefix `get` accepts
 _HEX_DIGITS = frozenset("0123456789abcdef")

@@ -150,6 +150,8 @@ def test_a_version_1_registry_gains_the_owner_machine_and_progress_columns(tmp_p
     with sqlite3.connect(path) as conn:
         for column in VERSION_2_COLUMNS:
             conn.execute(f"alter table runs drop column {column}")
+        conn.execute("drop table run_tags")  # a real version-1 file has neither table of version 3
+        conn.execute("drop table run_annotations")
         conn.execute("update igx_meta set value = '1' where key = 'schema_version'")
     with Registry(sqlite_url(path)) as registry:
         assert registry.get(run_id).config == {"lr": 0.1}
@@ -159,7 +161,9 @@ def test_a_version_1_registry_gains_the_owner_machine_and_progress_columns(tmp_p
     with sqlite3.connect(path) as conn:
         columns = {row[1] for row in conn.execute("pragma table_info(runs)")}
         assert set(VERSION_2_COLUMNS) <= columns
-        assert conn.execute("select value from igx_meta where key = 'schema_version'").fetchone() == ("2",)
+        assert conn.execute("select value from igx_meta where key = 'schema_version'").fetchone() == (
+            str(migrations.schema_version()),)
+        assert conn.execute("select count(*) from run_tags").fetchone() == (0,)
 
 
 @pytest.mark.parametrize("how", ["file mode", "url"])
