@@ -123,7 +123,8 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> int:
         claims.set_log_path(run.id, str(directory / "log.txt"))
         log.info("claimed by %s pid %d (attempt %d)", worker.host, worker.pid, run.attempts)
         checkpointer = RegistryCheckpointer(claims, run.id, directory, log, attempt=run.attempts)
-        members.append(Member(Trainer(run.config, run.seed), RegistrySink(claims, run.id, log), checkpointer, run.id))
+        sink = RegistrySink(claims, run.id, log, last_eval_return=run.last_eval_return)
+        members.append(Member(Trainer(run.config, run.seed), sink, checkpointer, run.id))
     beat = Heartbeat(claims, members, HEARTBEAT_SECONDS)
 
     def look() -> Requests:
@@ -189,8 +190,8 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(args.threads)
     # Adam's moments decay into denormals on units whose gradient stays zero, and x86 is slow on
-    # them (about 18% of an update); flushing them to zero left every parameter bit-identical in
-    # igx bench's A/B runs. Tests run the same way (tests/conftest.py).
+    # them. The tests flush them as the workers do (tests/conftest.py), so every exactness test
+    # holds under it (docs/decisions.md "Workers flush denormals").
     torch.set_flush_denormal(True)
     from igx.allocator import keep_freed_memory
 
