@@ -6,13 +6,17 @@ import functools
 
 import typer
 
+from igx.cli import output
 from igx.cli.bench import bench_command
 from igx.cli.catalog import algos_command, envs_app
 from igx.cli.compare import compare_command
+from igx.cli.export import export_app, import_command
 from igx.cli.listing import info_command, ls_command, show_command
+from igx.cli.logs import logs_command
 from igx.cli.manage import rm_command, stop_command
 from igx.cli.replay import replay_command
 from igx.cli.run import resume_command, run_command
+from igx.cli.tags import note_command, tag_command
 
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
@@ -43,6 +47,7 @@ def exit_status(exc: Exception) -> int:
     return EXIT_FAILURE if isinstance(exc, RegistryFull) else EXIT_USAGE
 
 
+output.show_flags_without_a_type()  # Typer's help would print `--json <bool>`
 app = typer.Typer(
     name="igx",
     help="Learning from impossibly good experts: train the paper's algorithms, track runs, draw its figures.",
@@ -54,10 +59,17 @@ for name, command in (("run", run_command), ("resume", resume_command), ("ls", l
                       ("info", info_command), ("algos", algos_command), ("compare", compare_command),
                       ("replay", replay_command), ("bench", bench_command)):
     app.command(name)(guarded(command))
+app.command("tag")(guarded(tag_command))
+app.command("note")(guarded(note_command))
+app.command("logs")(guarded(logs_command))
 for registered in envs_app.registered_commands:
     registered.callback = guarded(registered.callback)
 envs_app.registered_callback.callback = guarded(envs_app.registered_callback.callback)
 app.add_typer(envs_app, name="envs")
+app.command("import")(guarded(import_command))
+for registered in export_app.registered_commands:
+    registered.callback = guarded(registered.callback)
+app.add_typer(export_app, name="export")
 
 
 def main() -> None:
