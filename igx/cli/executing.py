@@ -31,7 +31,12 @@ class ExecutorKind(str, Enum):
 EXECUTOR_OPTION = typer.Option(ExecutorKind.local, "--executor", help="Where workers run: local processes, or one Ray task per batch on a Ray cluster (pip install 'igx\\[ray]').")
 RAY_ADDRESS_OPTION = typer.Option(None, "--ray-address", help="Ray cluster for --executor ray (auto, HOST:6379, ray://...); default $RAY_ADDRESS, else a local Ray started for this command.")
 CPUS_PER_RUN_OPTION = typer.Option(None, "--cpus-per-run", help="CPUs Ray reserves for each worker task (one batch of --batch-seeds runs); default 1.")
-GPUS_PER_RUN_OPTION = typer.Option(None, "--gpus-per-run", help="GPUs Ray reserves for each worker task; default 0.")
+# No training code path runs on a GPU, so reserving GPUs would only leave them idle: the option is
+# refused with that reason (and hidden from --help) rather than suggesting GPU training.
+GPUS_PER_RUN_OPTION = typer.Option(None, "--gpus-per-run", hidden=True,
+                                   help="Refused: igx trains on CPUs only, so Ray reserves no GPUs.")
+NO_GPU_TRAINING = ("--gpus-per-run is refused: igx trains on CPUs only (no training code path uses a GPU), "
+                   "so reserving GPUs would leave them idle; leave the option out")
 STORAGE_OPTION = typer.Option(None, "--storage", help="Directory for checkpoints and run logs (default $IGX_STORAGE, else $IGX_HOME/runs); with Ray, a path every node sees.")
 
 
@@ -46,15 +51,14 @@ class Placement:
     storage: Optional[Path] = None
 
     def __post_init__(self) -> None:
-        ray_only = (("--ray-address", self.ray_address), ("--cpus-per-run", self.cpus_per_run),
-                    ("--gpus-per-run", self.gpus_per_run))
+        ray_only = (("--ray-address", self.ray_address), ("--cpus-per-run", self.cpus_per_run))
         given = [flag for flag, value in ray_only if value is not None]
         if self.executor == ExecutorKind.local and given:
             raise ConfigError(f"{given[0]} applies to --executor ray only")
         if self.cpus_per_run is not None and self.cpus_per_run <= 0:
             raise ConfigError(f"--cpus-per-run must be positive, got {self.cpus_per_run:g}")
-        if self.gpus_per_run is not None and self.gpus_per_run < 0:
-            raise ConfigError(f"--gpus-per-run must not be negative, got {self.gpus_per_run:g}")
+        if self.gpus_per_run is not None:
+            raise ConfigError(NO_GPU_TRAINING)
         if self.executor == ExecutorKind.ray:
             from igx.runs.ray_executor import import_ray
 
@@ -67,7 +71,7 @@ def make_executor(placement: Placement, jobs: int, batch_seeds: int, threads: in
 
         return RayExecutor(address=placement.ray_address, batch_seeds=batch_seeds, threads_per_run=threads,
                            auto_batch=auto_batch, cpus_per_run=placement.cpus_per_run or 1.0,
-                           gpus_per_run=placement.gpus_per_run or 0.0, notify=output.notice)
+                           notify=output.notice)
     from igx.runs.executor import LocalExecutor
 
     return LocalExecutor(jobs=jobs, batch_seeds=batch_seeds, threads_per_run=threads, auto_batch=auto_batch)

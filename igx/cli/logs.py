@@ -15,13 +15,14 @@ from pathlib import Path
 import typer
 
 from igx.cli import output
+from igx.cli.choices import complete_run_id
 
 POLL_SECONDS = 0.5
 GOING_ON = ("queued", "running")  # what -f waits through; any other status has ended the run
 
 
 def logs_command(
-    run_id: str = typer.Argument(..., help="Run id or unique prefix."),
+    run_id: str = typer.Argument(..., autocompletion=complete_run_id, help="Run id or unique prefix."),
     follow: bool = typer.Option(False, "--follow", "-f",
                                 help="Keep printing what the worker writes, until the run is neither queued nor"
                                      " running (then exit 0); a queued run's log is waited for."),

@@ -14,6 +14,7 @@ from typing import Optional
 import typer
 
 from igx.cli import output
+from igx.cli.choices import complete_run_id
 from igx.errors import ConfigError, IgxError
 
 BANNER_HEIGHT = 46
@@ -140,7 +141,7 @@ def write_gif(frames: list, path: Path, fps: int) -> None:
 
 
 def replay_command(
-    run_id: str = typer.Argument(..., help="Run id or unique prefix (see `igx ls`)."),
+    run_id: str = typer.Argument(..., autocompletion=complete_run_id, help="Run id or unique prefix (see `igx ls`)."),
     episodes: int = typer.Option(3, "--episodes", help="Episodes to record."),
     out: Optional[Path] = typer.Option(None, "--out", help="GIF file to write (default $IGX_HOME/figures/<run id>.gif)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the episodes' starts and of the sampled actions."),

@@ -10,6 +10,7 @@ import typer
 from igx.cli import output
 from igx.cli.executing import (CPUS_PER_RUN_OPTION, EXECUTOR_OPTION, GPUS_PER_RUN_OPTION, RAY_ADDRESS_OPTION,
                                STORAGE_OPTION, ExecutorKind, Placement, check_reachable, check_storage, execute)
+from igx.cli.choices import complete_run_id
 from igx.cli.outcomes import plan_seeds
 from igx.cli.run_options import (BATCH_SEEDS_OPTION, JOBS_OPTION, PROGRESS_EVERY_OPTION, THREADS_OPTION,
                                  check_counts, default_jobs, help_paragraphs, open_registry, progress_every)
@@ -22,7 +23,7 @@ STALLED_HELP = ("Also take over stalled runs: running, with a live worker whose 
 
 
 def resume_command(
-    ids: Optional[list[str]] = typer.Argument(None, help="Run ids (or unique prefixes); default: every interrupted, failed, lost and queued run."),
+    ids: Optional[list[str]] = typer.Argument(None, autocompletion=complete_run_id, help="Run ids (or unique prefixes); default: every interrupted, failed, lost and queued run."),
     stalled: bool = typer.Option(False, "--stalled", help=STALLED_HELP),
     jobs: Optional[int] = JOBS_OPTION,
     batch_seeds: Optional[int] = BATCH_SEEDS_OPTION,

@@ -15,6 +15,7 @@ from typing import Optional
 import typer
 
 from igx.cli import output
+from igx.cli.choices import complete_algorithm, complete_environment
 from igx.cli.executing import (CPUS_PER_RUN_OPTION, EXECUTOR_OPTION, GPUS_PER_RUN_OPTION, RAY_ADDRESS_OPTION,
                                STORAGE_OPTION, ExecutorKind, Placement, batch_size, check_reachable,
                                check_storage, execute)
@@ -32,8 +33,8 @@ __all__ = ["run_command", "resume_command", "execute", "ExecutorKind", "batch_si
 
 
 def run_command(
-    algo: Optional[str] = typer.Option(None, "--algo", "-a", help="Algorithm id or alias (see `igx algos`)."),
-    env: Optional[str] = typer.Option(None, "--env", "-e", help="Environment id or gymnasium id (see `igx envs`)."),
+    algo: Optional[str] = typer.Option(None, "--algo", "-a", autocompletion=complete_algorithm, help="Algorithm id or alias (see `igx algos`)."),
+    env: Optional[str] = typer.Option(None, "--env", "-e", autocompletion=complete_environment, help="Environment id or gymnasium id (see `igx envs`)."),
     figure: Optional[int] = typer.Option(None, "--figure", help="Queue the paper's Figure-2 grid (every panel x the 9 algorithms); --algo/--env narrow it."),
     minigrid: bool = typer.Option(False, "--minigrid", help="With --figure 2: only the eight Minigrid panels."),
     vizdoom: bool = typer.Option(False, "--vizdoom", help="With --figure 2: only the two ViZDoom panels."),

@@ -90,3 +90,14 @@ def test_a_negative_eval_pool_is_named_as_such(igx_home):
     assert result.exit_code == 2
     assert "eval_pool must lie in [0, 1048576]" in result.output and "got -1" in result.output
     assert "multiple" not in result.output and "divides" not in result.output
+
+
+@pytest.mark.parametrize("words, expected", [
+    ("igx run --algo adv", "advisor"),
+    ("igx run --env late_", "late_explore"),
+    ("igx resume ", None), ("igx replay ", None), ("igx logs ", None), ("igx rm ", None),
+])
+def test_every_command_completes_its_names(runs, words, expected):
+    """run's --algo/--env and the id arguments of resume, replay, logs and rm complete as ls's do."""
+    offered = completions(words)
+    assert (expected or runs[0].id) in offered, offered

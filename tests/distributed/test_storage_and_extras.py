@@ -42,10 +42,24 @@ def test_local_workers_write_under_storage_and_resume_refuses_another_one(igx_ho
 
 
 def test_ray_options_need_the_ray_executor(igx_home):
-    for option in (["--ray-address", "auto"], ["--cpus-per-run", "2"], ["--gpus-per-run", "1"]):
+    for option in (["--ray-address", "auto"], ["--cpus-per-run", "2"]):
         result = igx("run", *TINY, *option)
         assert result.exit_code == 2 and f"{option[0]} applies to --executor ray only" in result.output
     assert igx("run", *TINY, "--executor", "ray", "--cpus-per-run", "0").exit_code == 2
+    assert not (igx_home / "registry.db").exists()  # refused before anything was queued
+
+
+def test_gpus_per_run_is_refused_with_the_reason_and_not_offered_in_help(igx_home):
+    """No training code path runs on a GPU: the option must not suggest GPU training."""
+    for executor in (["--executor", "local"], ["--executor", "ray"]):
+        for command in ("run", "resume"):
+            args = (command, *TINY) if command == "run" else (command,)
+            result = igx(*args, *executor, "--gpus-per-run", "1")
+            assert result.exit_code == 2, result.output
+            assert "--gpus-per-run is refused: igx trains on CPUs only" in result.output
+            assert "Traceback" not in result.output
+    for command in ("run", "resume"):
+        assert "--gpus-per-run" not in igx(command, "--help").output
     assert not (igx_home / "registry.db").exists()  # refused before anything was queued
 
 
