@@ -101,7 +101,9 @@ def curves_command(
         output.notice(f"wrote {count} training-metric rows of {len(runs)} runs to {file}")
         return
     keys = curves.differing_config_keys(runs)
-    count = curves.write_table(file, fmt, curves.curve_columns(keys), curves.curve_rows(registry, runs, keys))
+    tags = registry.tags_for([run.id for run in runs])
+    columns = curves.curve_columns(keys, curves.tag_keys(tags))
+    count = curves.write_table(file, fmt, columns, curves.curve_rows(registry, runs, keys, tags))
     output.notice(f"wrote {count} evaluation points of {len(runs)} runs to {file}"
                   + (f" (configuration columns: {', '.join(keys)})" if keys else ""))
 

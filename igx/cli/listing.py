@@ -144,16 +144,43 @@ def show_json(registry, run) -> dict:
 
 
 def metric_summary(rows: list[tuple[str, int, float]]) -> dict:
-    """key -> {frames, last, min, max, updates} over a run's training metrics (losses, episode
-    statistics, the `diag/` diagnostics of igx.agents.diagnostics)."""
+    """key -> {frames, last, min, max, updates, trend} over a run's training metrics (losses,
+    episode statistics, the `diag/` diagnostics of igx.agents.diagnostics); `trend` is a sparkline
+    of the metric over the run (see `sparkline`)."""
     summary: dict[str, dict] = {}
+    series: dict[str, list[float]] = {}
     for key, frames, value in rows:  # ordered by key, then frames
         entry = summary.setdefault(key, {"frames": frames, "last": value, "min": value, "max": value, "updates": 0})
         entry.update(frames=frames, last=value, updates=entry["updates"] + 1)
+        series.setdefault(key, []).append(value)
         if value == value:  # NaN is neither a minimum nor a maximum
             entry["min"] = value if entry["min"] != entry["min"] else min(entry["min"], value)
             entry["max"] = value if entry["max"] != entry["max"] else max(entry["max"], value)
+    for key, values in series.items():
+        summary[key]["trend"] = sparkline(values)
     return summary
+
+
+SPARK_LEVELS = "▁▂▃▄▅▆▇█"
+
+
+def sparkline(values: list[float], width: int = 8) -> str:
+    """The run's course of one metric in `width` characters: the updates cut into `width`
+    consecutive stretches (one character per update when there are fewer), each drawn at the
+    height of its mean between the lowest and the highest stretch; NaN stretches are blank."""
+    count = min(width, len(values))
+    stretches = [values[len(values) * i // count:len(values) * (i + 1) // count] for i in range(count)]
+    means = []
+    for stretch in stretches:
+        finite = [v for v in stretch if v == v and abs(v) != float("inf")]
+        means.append(sum(finite) / len(finite) if finite else None)
+    known = [m for m in means if m is not None]
+    if not known:
+        return " " * count
+    low, high = min(known), max(known)
+    top = len(SPARK_LEVELS) - 1
+    return "".join(" " if m is None else SPARK_LEVELS[round((m - low) / (high - low) * top) if high > low else top // 2]
+                   for m in means)
 
 
 def output_iso(moment):
@@ -216,10 +243,11 @@ def notes_table(notes: list[dict]) -> Table:
 def metrics_table(summary: dict) -> Table | str:
     if not summary:
         return "no training metrics yet"
-    table = folding_table("metric", "last", "min", "max", "at frames", title=f"training metrics ({len(summary)})")
+    table = folding_table("metric", "last", "trend", "min", "max", "at frames", title=f"training metrics ({len(summary)})")
     for key in sorted(summary):
         entry = summary[key]
-        table.add_row(escape(key), *(f"{entry[k]:.4g}" for k in ("last", "min", "max")), str(entry["frames"]))
+        table.add_row(escape(key), f"{entry['last']:.4g}", entry["trend"],
+                      *(f"{entry[k]:.4g}" for k in ("min", "max")), str(entry["frames"]))
     return table
 
 

@@ -2,7 +2,8 @@
 
 One row per evaluation point: the run's identity, the point, then `config.<key>` for every
 configuration key whose value differs between the selected groups (a key some group lacks reads
-empty), so a plot can colour by what was varied. Seed, algorithm and environment are columns of
+empty), so a plot can colour by what was varied, then `tag.<key>` for every `igx tag` key any
+selected run carries (empty where a run lacks it). Seed, algorithm and environment are columns of
 their own, never configuration columns. The file is written beside its final name and moved into place when complete.
 """
 
@@ -23,6 +24,7 @@ CURVE_COLUMNS = ("run_id", "group", "algo", "env", "seed", "frames", "return_mea
 METRIC_COLUMNS = ("run_id", "key", "frames", "value")
 SUFFIXES = {".csv": "csv", ".parquet": "parquet"}
 CONFIG_PREFIX = "config."
+TAG_PREFIX = "tag."
 IDENTITY_KEYS = ("seed", "algo", "env")
 PARQUET_HINT = "writing Parquet needs pyarrow (or fastparquet): pip install 'igx[parquet]', or write a .csv file"
 
@@ -59,15 +61,24 @@ def _value_text(config: dict, key: str) -> str | None:
     return json.dumps(config[key], sort_keys=True, default=str) if key in config else None
 
 
-def curve_columns(config_keys: list[str]) -> list[str]:
-    return [*CURVE_COLUMNS, *(CONFIG_PREFIX + key for key in config_keys)]
+def tag_keys(tags: dict[str, dict[str, str]]) -> list[str]:
+    """Every tag key any selected run carries (`tags`: run id -> its tags)."""
+    return sorted({key for run_tags in tags.values() for key in run_tags})
 
 
-def curve_rows(registry, runs, config_keys: list[str]) -> Iterator[list]:
-    """Every evaluation point of `runs` (in their order), by frames."""
+def curve_columns(config_keys: list[str], tag_keys: list[str] = ()) -> list[str]:
+    return [*CURVE_COLUMNS, *(CONFIG_PREFIX + key for key in config_keys), *(TAG_PREFIX + key for key in tag_keys)]
+
+
+def curve_rows(registry, runs, config_keys: list[str], tags: dict[str, dict[str, str]] | None = None) -> Iterator[list]:
+    """Every evaluation point of `runs` (in their order), by frames; `tags` (run id -> tags)
+    adds one column per tag key."""
     points = evaluations_of(registry, [run.id for run in runs])
+    tags = tags or {}
+    keys_of_tags = tag_keys(tags)
     for run in runs:
         settings = [run.config.get(key) for key in config_keys]
+        settings += [tags.get(run.id, {}).get(key) for key in keys_of_tags]
         for point in points[run.id]:
             yield [run.id, run.group, run.algo, run.env, run.seed, point.frames, point.return_mean,
                    point.return_std, point.episode_length_mean, point.success_rate, point.episodes, *settings]

@@ -82,7 +82,8 @@ def export_run(client, experiment: str, registry, run, evaluations, existing) ->
     from mlflow.entities import Metric, Param, RunTag
 
     if existing is None:
-        existing = client.create_run(experiment, start_time=_ms(run.created_at), tags=_tags(run), run_name=run.name)
+        existing = client.create_run(experiment, start_time=_ms(run.created_at), tags=_tags(registry, run),
+                                     run_name=run.name)
     mlflow_id = existing.info.run_id
     # params cannot change once logged: log those missing (all of them, unless an export was cut short)
     params = [Param(key, _text(value)) for key, value in sorted(run.config.items()) if key not in existing.data.params]
@@ -92,7 +93,8 @@ def export_run(client, experiment: str, registry, run, evaluations, existing) ->
     now = int(time.time() * 1000)
     fresh = [(tag, frames, value) for tag, points in sorted(series_of(registry, run, evaluations).items())
              for frames, value in points if frames > logged.get(tag, -1)]
-    if not fresh and not _changed(existing, run):
+    tags = _tags(registry, run)
+    if not fresh and not _changed(existing, run, tags):
         return 0
     for start in range(0, len(fresh), METRICS_PER_BATCH):
         batch = fresh[start:start + METRICS_PER_BATCH]
@@ -100,15 +102,19 @@ def export_run(client, experiment: str, registry, run, evaluations, existing) ->
             logged[tag] = frames
         client.log_batch(mlflow_id, metrics=[Metric(tag, value, now, frames) for tag, frames, value in batch],
                          tags=[RunTag(EXPORTED_TAG, json.dumps(logged, sort_keys=True))])
-    client.log_batch(mlflow_id, tags=[RunTag(key, value) for key, value in _tags(run).items()])
+    client.log_batch(mlflow_id, tags=[RunTag(key, value) for key, value in tags.items()])
+    for key in existing.data.tags:  # a tag removed in igx goes from MLflow too
+        if key.startswith(USER_TAG_PREFIX) and key not in tags:
+            client.delete_tag(mlflow_id, key)
     _set_status(client, mlflow_id, run)
     return len(fresh)
 
 
-def _changed(existing, run) -> bool:
+def _changed(existing, run, tags: dict[str, str]) -> bool:
     """Whether the MLflow run's tags or status no longer say what the igx run is."""
-    tags = existing.data.tags
-    stale = any(tags.get(key) != value for key, value in _tags(run).items())
+    logged = existing.data.tags
+    stale = any(logged.get(key) != value for key, value in tags.items())
+    stale = stale or any(key.startswith(USER_TAG_PREFIX) and key not in tags for key in logged)
     return stale or existing.info.status != MLFLOW_STATUS.get(run.status, "RUNNING")
 
 
@@ -121,9 +127,19 @@ def _set_status(client, mlflow_id: str, run) -> None:
         client.update_run(mlflow_id, status=status)
 
 
-def _tags(run) -> dict[str, str]:
-    return {ID_TAG: run.id, "igx.group": run.group, "igx.algo": run.algo, "igx.env": run.env,
+# `igx tag` keys become `igx.tag.<key>`; `igx note` texts become the run's MLflow description
+USER_TAG_PREFIX = "igx.tag."
+NOTE_TAG = "mlflow.note.content"
+
+
+def _tags(registry, run) -> dict[str, str]:
+    tags = {ID_TAG: run.id, "igx.group": run.group, "igx.algo": run.algo, "igx.env": run.env,
             "igx.seed": str(run.seed), "igx.status": run.status}
+    tags.update({USER_TAG_PREFIX + key: value for key, value in registry.tags_for([run.id]).get(run.id, {}).items()})
+    notes = registry.notes_for([run.id]).get(run.id, [])
+    if notes:
+        tags[NOTE_TAG] = "\n\n".join(f"{note.to_json()['at']}: {note.text}" for note in notes)
+    return tags
 
 
 def _text(value) -> str:

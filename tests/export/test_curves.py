@@ -47,6 +47,18 @@ def test_csv_holds_every_point_and_the_configuration_keys_that_differ(homes, tmp
     assert one.exit_code == 0 and set(pd.read_csv(target).run_id) == {fast[1]}
 
 
+def test_igx_tags_are_columns_of_their_own(homes, tmp_path):
+    registry = homes.use("home")
+    tagged, plain = add_group(registry, env="example_1", algo="ppo", seeds=[0, 1])
+    assert igx("tag", tagged, "baseline=yes").exit_code == 0
+    target = tmp_path / "curves.csv"
+    assert igx("export", "curves", str(target)).exit_code == 0
+    table = pd.read_csv(target)
+    assert list(table.columns) == CURVE_COLUMNS + ["tag.baseline"]
+    assert set(table[table.run_id == tagged]["tag.baseline"]) == {"yes"}
+    assert table[table.run_id == plain]["tag.baseline"].isna().all()
+
+
 def test_metrics_as_csv_and_parquet_read_back_exactly(homes, tmp_path):
     registry = homes.use("home")
     ids = add_group(registry, env="example_1", algo="ppo", seeds=[0, 1], points=5)

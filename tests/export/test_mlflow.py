@@ -73,3 +73,27 @@ def test_without_mlflow_it_says_what_to_install(homes, monkeypatch):
     assert missing.exit_code == 2 and 'pip install "igx[mlflow]"' in missing.stderr
     assert len(missing.stderr.strip().splitlines()) == 1
     assert not (homes.path("home") / "mlflow").exists()
+
+
+def test_igx_tags_and_notes_travel_to_mlflow_and_follow_changes(homes):
+    """`igx tag` keys arrive as `igx.tag.<key>` (a removed one goes), notes as the run's description."""
+    require("mlflow", "mlflow")
+    from mlflow.tracking import MlflowClient
+
+    registry = homes.use("home")
+    run_id = add_group(registry, env="example_1", algo="ppo", seeds=[0], points=2, status="finished")[0]
+    assert igx("tag", run_id, "baseline=yes", "lr=low").exit_code == 0
+    assert igx("note", run_id, "first try").exit_code == 0
+    assert igx("export", "mlflow").exit_code == 0
+    client = MlflowClient(tracking_uri=f"sqlite:///{homes.path('home') / 'mlflow' / 'mlflow.db'}")
+    tags = mlflow_runs(client)[run_id].data.tags
+    assert tags["igx.tag.baseline"] == "yes" and tags["igx.tag.lr"] == "low"
+    assert tags["mlflow.note.content"].endswith(": first try")
+
+    assert igx("tag", run_id, "--remove", "baseline").exit_code == 0
+    assert igx("tag", run_id, "lr=high").exit_code == 0
+    again = igx("export", "mlflow")
+    assert again.exit_code == 0, again.output
+    tags = mlflow_runs(client)[run_id].data.tags
+    assert "igx.tag.baseline" not in tags and tags["igx.tag.lr"] == "high"
+    assert len(mlflow_runs(client)) == 1
