@@ -4,7 +4,7 @@ The paper gives no protocol for its Section 4 examples; igx uses 3 seeds (0, 1, 
 evaluating every 8192 frames (16 points of 512 episodes). A seed's *final* return is the mean of
 its last max(1, ceil(0.1 n)) points (igx.report.stats.final_window: 2 of 16), as `igx compare`
 scores a run. The three seeds of one (algorithm, environment) train together
-(`igx.agents.together.update_together`: each seed's results are those it would get alone, and it
+(`igx.agents.group.update_group`: each seed's results are those it would get alone, and it
 is several times faster), once per test session: `train` is cached, so every assertion about one
 (algorithm, environment) reads the same training.
 
@@ -30,7 +30,7 @@ import numpy as np
 import environments
 from igx.agents.config import resolve
 from igx.agents.evaluate import EvalResult
-from igx.agents.together import update_together
+from igx.agents.group import update_group
 from igx.agents.trainer import Trainer
 from igx.report.intervals import MeanEstimate, mean_estimate
 from igx.report.stats import final_window
@@ -153,7 +153,7 @@ def trained(algo: str, env: str, frames: int, learning: bool, overrides: str) ->
     evaluations: list[list[EvalResult]] = [[] for _ in SEEDS]
     updates: list[list[dict]] = [[] for _ in SEEDS]
     while trainers[0].frames < config["frames"]:
-        for mine, metrics in zip(updates, update_together(trainers)):
+        for mine, metrics in zip(updates, update_group(trainers)):
             mine.append(metrics)
         if trainers[0].frames % int(config["eval_every"]) == 0:
             for mine, trainer in zip(evaluations, trainers):

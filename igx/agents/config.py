@@ -1,6 +1,7 @@
 """Resolving a run's full configuration from defaults and a user's overrides (no torch here).
 
-The resolved configuration is what the registry stores and what a worker trains from. Its group
+The resolved configuration is what the registry stores and what a worker trains from, parsed
+once into typed `igx.agents.settings.Settings` (`Resolved.settings`, `Trainer.settings`). Its group
 hash covers everything that can change results and nothing else (not the seed, the number of
 jobs, where it runs or how many threads it uses).
 """
@@ -14,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from igx.agents import spec
+from igx.agents.settings import Settings
 from igx.errors import ConfigError
 
 # The defaults that ran in the authors' code (docs/reference.md "Training defaults"), keyed as
@@ -47,7 +49,7 @@ FAMILY_DEFAULTS: dict[str, dict[str, object]] = {
 }
 CHOICES = {"precision": ("fp32", "bf16")}
 # Seeds of one group a worker trains together by default (docs/decisions.md "Seeds of a group train
-# together"). Feed-forward families learn in one stacked pass (igx.agents.together); 10 seeds (the
+# together"). Feed-forward families learn in one stacked pass (igx.agents.group); 10 seeds (the
 # paper's count) was the fastest in `igx bench`. ViZDoom's recurrent networks learn one seed after
 # another, so grouping them buys nothing and multiplies the engines in one process: one seed a worker.
 DEFAULT_BATCH_SEEDS = 10
@@ -148,9 +150,14 @@ RANGES: dict[str, Range] = {
 
 @dataclass(frozen=True)
 class Resolved:
-    config: dict
+    config: dict  # what the registry stores
     group: str
     notices: tuple[str, ...]
+
+    @property
+    def settings(self) -> Settings:
+        """The configuration typed, as training reads it (a trainer parses its row the same way)."""
+        return Settings.of(self.config)
 
 
 def defaults_for(algo: spec.Algorithm, family: str) -> dict[str, object]:
@@ -160,7 +167,7 @@ def defaults_for(algo: spec.Algorithm, family: str) -> dict[str, object]:
 def frames_per_update(algo: spec.Algorithm, config: dict) -> int:
     """Frames one update consumes: every collecting stream gathers num_envs x steps_per_env."""
     collecting = spec.concurrent_streams(algo)
-    return int(config["num_envs"]) * int(config["steps_per_env"]) * collecting
+    return config["num_envs"] * config["steps_per_env"] * collecting
 
 
 def parse_overrides(pairs: list[str]) -> dict[str, str]:
@@ -259,7 +266,7 @@ def apply_rounding(algo: spec.Algorithm, config: dict) -> list[str]:
     notices = []
     unit = frames_per_update(algo, config)
     for key in ("frames", "eval_every"):
-        rounded = round_up(int(config[key]), unit)
+        rounded = round_up(config[key], unit)
         if rounded != config[key]:
             # rounding up may cross the upper bound (2**40 is no multiple of 3 x 128 frames)
             check_range(key, rounded, f"{config[key]}, which rounds up to {rounded} (whole updates of {unit} frames)")

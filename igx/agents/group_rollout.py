@@ -24,44 +24,44 @@ from igx.agents.rollout import STEP_RECORDS, Collector, Rollout, build_rollout, 
 RECORDS = tuple(k for k in STEP_RECORDS if k not in ("obs", "memory"))  # obs kept as dicts; no memory
 
 
-class SeedsForward(Protocol):
-    """What the group collection asks of the networks (given by `together.GroupAnswer`)."""
+class GroupForward(Protocol):
+    """What the group collection asks of the networks (given by `group.GroupAnswer`)."""
 
-    def all(self, role: str, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        """(logits (S, N, A), values (S, N)) of every seed's network `role` on its rows of obs."""
+    def all(self, network: str, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(logits (S, N, A), values (S, N)) of every seed's network named `network` on its rows of obs."""
 
-    def one(self, seed: int, role: str, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+    def one(self, seed: int, network: str, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """(logits, values) of seed `seed`'s network alone on (B, ...) rows."""
 
 
 @torch.no_grad()
-def collect_seeds(collectors: list[Collector], role: str, generators: list[torch.Generator],
-                  forward: SeedsForward, step_envs) -> list[Rollout]:
+def collect_stacked(collectors: list[Collector], network: str, generators: list[torch.Generator],
+                  forward: GroupForward, step_envs) -> list[Rollout]:
     """Each collector's rollout of `steps` steps under its data policy; `step_envs(actions (S, N))`
     steps the env sets and answers (obs, reward, terminated, truncated, info), all (S, N, ...)."""
     policies = [c.policy for c in collectors]
-    act = type(policies[0]).act_seeds
-    peer_role = policies[0].peer_role
-    episodes = SeedEpisodes(collectors)
+    act = type(policies[0]).act_stacked
+    peer_network = policies[0].peer_network
+    episodes = GroupEpisodes(collectors)
     records: dict[str, list] = {k: [] for k in RECORDS}
     observations: list[dict[str, torch.Tensor]] = []
     truncations: list[list] = [[] for _ in collectors]
     obs = stack_rows([c.obs for c in collectors])
     obs_t = to_tensors(obs)
     starts = torch.stack([c.starts for c in collectors])
-    logits, values = forward.all(role, obs_t)
+    logits, values = forward.all(network, obs_t)
     for t in range(collectors[0].steps):
-        peer_logits = forward.all(peer_role, obs_t)[0] if peer_role is not None else None
+        peer_logits = forward.all(peer_network, obs_t)[0] if peer_network is not None else None
         actions, controlled = act(policies, obs_t, logits, generators, peer_logits)
         next_obs, reward, terminated, truncated, info = step_envs(actions.numpy())
         done = terminated | truncated
         next_obs_t = to_tensors(next_obs)
-        next_logits, next_values = forward.all(role, next_obs_t)
+        next_logits, next_values = forward.all(network, next_obs_t)
         bootstrap = next_values.clone()
         for seed in np.flatnonzero(truncated.any(axis=1)):
             envs = torch.from_numpy(np.flatnonzero(truncated[seed]))
             final = {k: torch.from_numpy(np.ascontiguousarray(v[seed][truncated[seed]])) for k, v in info["final_obs"].items()}
-            bootstrap[seed, envs] = forward.one(int(seed), role, final)[1]
+            bootstrap[seed, envs] = forward.one(int(seed), network, final)[1]
             truncations[seed].append((t, envs, final))
         log_probs = torch.log_softmax(logits, dim=-1)  # once for the action taken and the expert's
         step = {"actions": actions, "log_probs": pick(log_probs, actions), "values": values,
@@ -98,7 +98,7 @@ def split_by_seed(records, observations, last_obs, truncations, finished) -> lis
             for seed in range(len(truncations))]
 
 
-class SeedEpisodes:
+class GroupEpisodes:
     """Running episode returns and lengths of S x N envs, and each seed's finished episodes."""
 
     def __init__(self, collectors: list[Collector]):

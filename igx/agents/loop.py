@@ -1,10 +1,10 @@
 """The training loop a worker runs, against two small interfaces: a metric sink and a checkpointer.
 
-Several runs of one group are trained together by one process (``train_cohort``): each member
-keeps its own networks, optimisers, environments and generators; members at the same point of
-training take their updates together (`igx.agents.together`: one stacked pass for all of them),
+Several runs of one group are trained together by one process (``train_group``): each run
+keeps its own networks, optimisers, environments and generators; runs at the same point of
+training take their updates together (`igx.agents.group`: one stacked pass for all of them),
 and a seed's results do not depend on what else shares its process (tests/agents/test_together.py),
-so a member can leave the batch (stopped, deleted, taken over) while the others train on.
+so a run can leave the group (stopped, deleted, taken over) while the others train on.
 When a run is evaluated is decided in one place, `evaluation_due` (igx bench's projection counts
 evaluations with it too). A sink that also has `progress` is told of every update (`UpdateProgress`:
 the worker writes it to the run's log as one line).
@@ -19,7 +19,7 @@ from typing import Callable, Protocol
 from igx.agents import spec
 from igx.agents.config import CHECKPOINT_EVERY_UPDATES, frames_per_update, group_hash
 from igx.agents.evaluate import EvalResult
-from igx.agents.together import update_together
+from igx.agents.group import update_group
 from igx.agents.trainer import Trainer
 from igx.errors import ClaimLost
 
@@ -62,14 +62,14 @@ def main_losses(values: dict[str, float]) -> dict[str, float]:
     return {key: values[key] for key in sorted(values) if key.startswith("loss/") or "/loss/" in key}
 
 
-def report_progress(member: "Member", values: dict[str, float], frames_before: int, seconds: float) -> None:
-    progress = getattr(member.sink, "progress", None)  # sinks of tests and tools need not have one
+def report_progress(run: "TrainingRun", values: dict[str, float], frames_before: int, seconds: float) -> None:
+    progress = getattr(run.sink, "progress", None)  # sinks of tests and tools need not have one
     if progress is None:
         return
-    trainer = member.trainer
+    trainer = run.trainer
     moved = trainer.frames - frames_before
     progress(UpdateProgress(updates=trainer.updates, frames=trainer.frames,
-                            frames_total=int(trainer.config["frames"]),
+                            frames_total=trainer.settings.frames,
                             frames_per_second=moved / seconds if seconds > 0 else None,
                             losses=main_losses(values)))
 
@@ -82,7 +82,7 @@ class Checkpointer(Protocol):
 
 @dataclass(frozen=True)
 class Requests:
-    """What the worker's registry says between updates: members to stop, members no longer ours."""
+    """What the worker's registry says between updates: runs to stop, runs no longer ours."""
 
     stop: frozenset[str] = frozenset()
     gone: frozenset[str] = frozenset()
@@ -92,66 +92,68 @@ FINISHED, INTERRUPTED, GONE = "finished", "interrupted", "gone"
 
 
 @dataclass
-class Member:
+class TrainingRun:
+    """One run of a group as the loop trains it: its trainer and where its results go."""
+
     trainer: Trainer
     sink: MetricSink
     checkpointer: Checkpointer
-    key: str = ""  # names the member to the worker (its run id)
+    key: str = ""  # names the run to the worker (its run id)
 
     @property
     def done(self) -> bool:
-        return self.trainer.frames >= int(self.trainer.config["frames"])
+        return self.trainer.frames >= self.trainer.settings.frames
 
 
-def restore(member: Member) -> None:
-    member.checkpointer.load(member.trainer.load_state_dict)
+def restore(run: TrainingRun) -> None:
+    run.checkpointer.load(run.trainer.load_state_dict)
 
 
-def checkpoint(member: Member) -> None:
+def checkpoint(run: TrainingRun) -> None:
     """The sink first: a checkpoint is never ahead of the registry (a crash right after it must
     not lose the metric rows of the updates it covers)."""
-    member.sink.flush()
-    member.checkpointer.save(member.trainer.state_dict(), member.trainer.frames)
+    run.sink.flush()
+    run.checkpointer.save(run.trainer.state_dict(), run.trainer.frames)
 
 
-def step_together(members: list[Member]) -> list[Member]:
-    """One update of the members furthest behind, those at the same point of training together;
-    members ahead wait, so that a batch resumed from checkpoints of different ages lines up.
-    A member about to take its first update evaluates its initial network first (frame 0), here
+def step_group(runs: list[TrainingRun]) -> list[TrainingRun]:
+    """One update of the runs furthest behind, those at the same point of training together;
+    runs ahead wait, so that a group resumed from checkpoints of different ages lines up.
+    A run about to take its first update evaluates its initial network first (frame 0), here
     and not when it is restored: no stop, hence no checkpoint, falls between that evaluation and
     the first update, so a checkpoint at frame 0 always holds the evaluator's fresh state and a
     run resumed from it evaluates frame 0 to the same values.
-    Returns the members whose claim turned out to be gone while recording the update."""
-    behind = min(m.trainer.frames for m in members)
+    Returns the runs whose claim turned out to be gone while recording the update."""
+    behind = min(m.trainer.frames for m in runs)
     gone = []
-    for cohort in in_step([m for m in members if m.trainer.frames == behind]):
+    for alike in in_lockstep([m for m in runs if m.trainer.frames == behind]):
         ready = []
-        for member in cohort:
+        for run in alike:
             try:
-                evaluate_if_due(member, behind)
-                ready.append(member)
+                evaluate_if_due(run, behind)
+                ready.append(run)
             except ClaimLost:
-                gone.append(member)
+                gone.append(run)
         if not ready:
             continue
         started = time.perf_counter()  # for the log's frames/s only: nothing trained depends on it
-        updated = update_together([m.trainer for m in ready])
+        updated = update_group([m.trainer for m in ready])
         seconds = time.perf_counter() - started
-        for member, values in zip(ready, updated):
+        for run, values in zip(ready, updated):
             try:
-                after_update(member, values, behind, seconds)
+                after_update(run, values, behind, seconds)
             except ClaimLost:
-                gone.append(member)
+                gone.append(run)
     return gone
 
 
-def in_step(members: list[Member]) -> list[list[Member]]:
-    """Members that can update together: same configuration (bar the seed), frames and updates."""
-    cohorts: dict[tuple, list[Member]] = {}
-    for member in members:
-        trainer = member.trainer
-        cohorts.setdefault((group_hash(trainer.config), trainer.frames, trainer.updates), []).append(member)
-    return list(cohorts.values())
+def in_lockstep(runs: list[TrainingRun]) -> list[list[TrainingRun]]:
+    """Runs that can update together: same configuration (bar the seed), frames and updates."""
+    alike: dict[tuple, list[TrainingRun]] = {}
+    for run in runs:
+        trainer = run.trainer
+        alike.setdefault((group_hash(trainer.config), trainer.frames, trainer.updates), []).append(run)
+    return list(alike.values())
 
 
 def evaluation_due(frames_before: int, frames_after: int, config: dict) -> bool:
@@ -171,7 +173,7 @@ def evaluation_due(frames_before: int, frames_after: int, config: dict) -> bool:
     At most one evaluation per update, so no frame is evaluated twice."""
     if frames_after == 0:
         return True
-    every, budget = int(config["eval_every"]), int(config["frames"])
+    every, budget = config["eval_every"], config["frames"]
     return frames_after // every > frames_before // every or frames_before < budget <= frames_after
 
 
@@ -180,7 +182,7 @@ def evaluation_frames(config: dict) -> list[int]:
     `frames_per_update` frames): e.g. frames 12288, eval_every 8192 -> [0, 8192, 12288].
     Walks the run's updates (512 for the paper's 2^20 frames)."""
     step = frames_per_update(spec.get_algorithm(config["algo"]), config)
-    frames, budget = 0, int(config["frames"])
+    frames, budget = 0, config["frames"]
     points = [0] if evaluation_due(0, 0, config) else []
     while frames < budget:
         before, frames = frames, frames + step
@@ -189,66 +191,66 @@ def evaluation_frames(config: dict) -> list[int]:
     return points
 
 
-def evaluate_if_due(member: Member, frames_before: int) -> None:
-    """Evaluate `member` and record it when its frames moving from `frames_before` call for it."""
-    trainer = member.trainer
+def evaluate_if_due(run: TrainingRun, frames_before: int) -> None:
+    """Evaluate `run` and record it when its frames moving from `frames_before` call for it."""
+    trainer = run.trainer
     if evaluation_due(frames_before, trainer.frames, trainer.config):
-        member.sink.evaluation(trainer.evaluate())
+        run.sink.evaluation(trainer.evaluate())
 
 
-def after_update(member: Member, values: dict[str, float], frames_before: int, seconds: float = 0.0) -> None:
+def after_update(run: TrainingRun, values: dict[str, float], frames_before: int, seconds: float = 0.0) -> None:
     """The update's progress and metrics, the evaluation when the schedule says so, the checkpoint.
     Progress is told first: the sink writes its line once the metric rows after it are recorded."""
-    trainer = member.trainer
-    report_progress(member, values, frames_before, seconds)
-    member.sink.metrics(trainer.frames, values)
-    evaluate_if_due(member, frames_before)
-    if trainer.updates % CHECKPOINT_EVERY_UPDATES == 0 or member.done:
-        checkpoint(member)
+    trainer = run.trainer
+    report_progress(run, values, frames_before, seconds)
+    run.sink.metrics(trainer.frames, values)
+    evaluate_if_due(run, frames_before)
+    if trainer.updates % CHECKPOINT_EVERY_UPDATES == 0 or run.done:
+        checkpoint(run)
 
 
-def train_cohort(members: list[Member], should_stop: Callable[[], bool],
+def train_group(runs: list[TrainingRun], should_stop: Callable[[], bool],
                  look: Callable[[], Requests] = Requests,
-                 ended: Callable[[Member, str], None] = lambda member, outcome: None) -> dict[str, str]:
-    """Train every member to its frame budget; each member's outcome by key: finished,
-    interrupted (a stop of the whole worker, or of that member, after its checkpoint) or gone
+                 ended: Callable[[TrainingRun, str], None] = lambda run, outcome: None) -> dict[str, str]:
+    """Train every run to its frame budget; each run's outcome by key: finished,
+    interrupted (a stop of the whole worker, or of that run, after its checkpoint) or gone
     (its claim was taken away: nothing more is written or saved for it).
 
-    Requests are looked at between updates, so one member can leave the batch while the others
-    train on; their results do not change (a seed's results do not depend on its batch-mates).
-    `ended(member, outcome)` is told the moment a member leaves, not when the batch ends.
+    Requests are looked at between updates, so one run can leave the group while the others
+    train on; their results do not change (a seed's results do not depend on its group-mates).
+    `ended(run, outcome)` is told the moment a run leaves, not when the group ends.
     """
     outcomes: dict[str, str] = {}
 
-    def leave(member: Member, outcome: str) -> None:
-        outcomes[member.key] = outcome
-        ended(member, outcome)
+    def leave(run: TrainingRun, outcome: str) -> None:
+        outcomes[run.key] = outcome
+        ended(run, outcome)
 
-    for member in members:
-        restore(member)
+    for run in runs:
+        restore(run)
     while True:
         asked = look()
         stop_all = should_stop()
-        for member in [m for m in members if m.key not in outcomes]:
-            for outcome in leaving(member, asked, stop_all).values():
-                leave(member, outcome)
-        pending = [m for m in members if m.key not in outcomes]
+        for run in [m for m in runs if m.key not in outcomes]:
+            for outcome in leaving(run, asked, stop_all).values():
+                leave(run, outcome)
+        pending = [m for m in runs if m.key not in outcomes]
         if not pending:
             return outcomes
-        for member in step_together(pending):
-            leave(member, GONE)
+        for run in step_group(pending):
+            leave(run, GONE)
 
 
-def leaving(member: Member, asked: Requests, stop_all: bool) -> dict[str, str]:
-    """{key: outcome} when `member` leaves the batch now, else {}."""
-    if member.key in asked.gone:
-        return {member.key: GONE}
-    if member.done:
-        return {member.key: FINISHED}
-    if stop_all or member.key in asked.stop:
+def leaving(run: TrainingRun, asked: Requests, stop_all: bool) -> dict[str, str]:
+    """{key: outcome} when `run` leaves the group now, else {}."""
+    if run.key in asked.gone:
+        return {run.key: GONE}
+    if run.done:
+        return {run.key: FINISHED}
+    if stop_all or run.key in asked.stop:
         try:
-            checkpoint(member)
+            checkpoint(run)
         except ClaimLost:
-            return {member.key: GONE}
-        return {member.key: INTERRUPTED}
+            return {run.key: GONE}
+        return {run.key: INTERRUPTED}
     return {}

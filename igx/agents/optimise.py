@@ -22,6 +22,7 @@ import torch
 from igx.agents import spec, stacked
 from igx.agents.batching import FlatBatches, flat, make_batches, minibatch_records
 from igx.agents.diagnostics import UpdateStats, weights_by_name
+from igx.agents.settings import Settings
 from igx.agents.terms import LOSS_TERMS, MinibatchView, once
 from igx.agents.trainer import StreamBatch, Trainer
 from igx.agents.weights import WEIGHTS, weighted_loss
@@ -48,17 +49,17 @@ class Learner(Protocol):
         """Hand what was learned back to the seeds' own networks and optimisers."""
 
 
-def optimise(learner: Learner, stream: spec.Stream, config: dict) -> list[dict[str, float]]:
+def optimise(learner: Learner, stream: spec.Stream, settings: Settings) -> list[dict[str, float]]:
     """`epochs` passes of minibatch steps; each seed's mean losses and `diag/` statistics."""
-    coefficients = {t.name: float(config[t.coef]) for t in stream.losses}
+    coefficients = {t.name: settings.coefficients[t.coef] for t in stream.losses}
     sums = {t.name: learner.loss_sum() for t in stream.losses}
     stats = UpdateStats()
     steps = 0
-    for _ in range(int(config["epochs"])):
+    for _ in range(settings.epochs):
         for rows in learner.minibatches():
             mb = learner.view(rows)
             terms = {t.name: LOSS_TERMS[t.name](mb) for t in stream.losses}
-            weights = {t.name: WEIGHTS[t.weight](mb, config) for t in stream.losses if t.weight}
+            weights = {t.name: WEIGHTS[t.weight](mb, settings.coefficients) for t in stream.losses if t.weight}
             loss = weighted_loss(terms, coefficients, weights)  # (S,) for stacked seeds
             norms = learner.step(loss)
             for name, term_values in terms.items():
@@ -75,8 +76,8 @@ def optimise_group(trainers: list[Trainer], column: list[StreamBatch]) -> list[d
     """Optimise one stream of every trainer of a group: stacked where the network allows it."""
     stream = column[0].state.stream
     if getattr(trainers[0].networks[stream.network], "stackable", False):
-        return optimise(StackedLearner(trainers, column), stream, trainers[0].config)
-    return [optimise(NetworkLearner(trainer, batch), stream, trainer.config)[0]
+        return optimise(StackedLearner(trainers, column), stream, trainers[0].settings)
+    return [optimise(NetworkLearner(trainer, batch), stream, trainer.settings)[0]
             for trainer, batch in zip(trainers, column)]
 
 
@@ -85,7 +86,7 @@ class StackedLearner:
     s * samples + row into the (S, samples, ...) tensors, each seed's own sample."""
 
     def __init__(self, trainers: list[Trainer], column: list[StreamBatch]):
-        config = trainers[0].config
+        settings = trainers[0].settings
         stream = column[0].state.stream
         self.seeds = len(trainers)
         self.generators = [trainer.generator for trainer in trainers]
@@ -97,9 +98,9 @@ class StackedLearner:
         self.obs = {key: torch.stack([flat(r.obs[key]) for r in rollouts]) for key in rollouts[0].obs}
         per_seed = [minibatch_records(batch.rollout, batch.advantages, batch.returns) for batch in column]
         self.records = {key: torch.stack([flat(seed[key]) for seed in per_seed]) for key in per_seed[0]}
-        self.precision = str(config.get("precision", "fp32"))
-        self.clip_eps, self.max_grad_norm = float(config["clip_eps"]), float(config["max_grad_norm"])
-        self.batches = FlatBatches(rollouts[0].num_samples, int(config["minibatch_size"]))
+        self.precision = settings.precision
+        self.clip_eps, self.max_grad_norm = settings.clip_eps, settings.max_grad_norm
+        self.batches = FlatBatches(rollouts[0].num_samples, settings.minibatch_size)
         self.offsets = (torch.arange(self.seeds) * rollouts[0].num_samples).unsqueeze(1)
 
     def minibatches(self) -> Iterator[torch.Tensor]:
@@ -154,7 +155,7 @@ class NetworkLearner:
     seeds = 1
 
     def __init__(self, trainer: Trainer, batch: StreamBatch):
-        config = trainer.config
+        settings = trainer.settings
         stream = batch.state.stream
         self.generator = trainer.generator
         self.network = trainer.networks[stream.network]
@@ -163,9 +164,8 @@ class NetworkLearner:
         self.obs = {key: flat(value) for key, value in batch.rollout.obs.items()}
         self.records = {name: flat(t) for name, t in minibatch_records(batch.rollout, batch.advantages,
                                                                       batch.returns).items()}
-        self.clip_eps, self.max_grad_norm = float(config["clip_eps"]), float(config["max_grad_norm"])
-        self.batches = make_batches(self.network, batch.rollout, int(config["minibatch_size"]),
-                                    int(config.get("recurrence", 1)))
+        self.clip_eps, self.max_grad_norm = settings.clip_eps, settings.max_grad_norm
+        self.batches = make_batches(self.network, batch.rollout, settings.minibatch_size, settings.recurrence)
 
     def minibatches(self) -> Iterator[torch.Tensor]:
         return self.batches.index_sets(self.generator)

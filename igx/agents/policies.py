@@ -13,28 +13,28 @@ from collections import deque
 import numpy as np
 import torch
 
-from igx.agents.sampling import sample_seeds
+from igx.agents.sampling import sample_stacked
 
 # H is the mean length of the last 16 explorer episodes finished (docs/decisions.md "ELF's switching horizon")
 HORIZON_EPISODES = 16
 
 
 class LearnerPolicy:
-    peer_role: str | None = None  # the network whose logits `act` also needs (ELF's explorer)
+    peer_network: str | None = None  # the network whose logits `act` also needs (ELF's explorer)
 
     def act(self, obs: dict[str, torch.Tensor], logits: torch.Tensor, generator: torch.Generator,
             peer_logits: torch.Tensor | None = None):
         """(actions, controlled) from the stream's own logits (and the peer's, where it needs them)."""
-        actions, controlled = type(self).act_seeds([self], {k: v.unsqueeze(0) for k, v in obs.items()},
+        actions, controlled = type(self).act_stacked([self], {k: v.unsqueeze(0) for k, v in obs.items()},
                                                    logits.unsqueeze(0), [generator],
                                                    None if peer_logits is None else peer_logits.unsqueeze(0))
         return actions[0], controlled[0]
 
     @staticmethod
-    def act_seeds(policies: list, obs: dict[str, torch.Tensor], logits: torch.Tensor,
-                  generators: list[torch.Generator], peer_logits: torch.Tensor | None = None):
+    def act_stacked(policies: list, obs: dict[str, torch.Tensor], logits: torch.Tensor,
+                    generators: list[torch.Generator], peer_logits: torch.Tensor | None = None):
         """`act` for S seeds' policies of this type at once: (S, N, ...) in, (S, N) out."""
-        return sample_seeds(logits, generators), torch.ones(logits.shape[:2], dtype=torch.bool)
+        return sample_stacked(logits, generators), torch.ones(logits.shape[:2], dtype=torch.bool)
 
     def episodes_ended(self, done: np.ndarray, generator: torch.Generator) -> None:
         pass
@@ -51,16 +51,16 @@ class LearnerPolicy:
 
 class ExpertPolicy(LearnerPolicy):
     @staticmethod
-    def act_seeds(policies, obs, logits, generators, peer_logits=None):
+    def act_stacked(policies, obs, logits, generators, peer_logits=None):
         actions = obs["expert"].long()
         return actions, torch.zeros_like(actions, dtype=torch.bool)
 
 
 class SwitchPolicy(LearnerPolicy):
-    """ELF's switching policy; `peer_role` names the explorer network, `controlled` marks follower steps."""
+    """ELF's switching policy; `peer_network` names the explorer network, `controlled` marks follower steps."""
 
-    def __init__(self, peer_role: str, num_envs: int, max_steps: int, generator: torch.Generator):
-        self.peer_role = peer_role
+    def __init__(self, peer_network: str, num_envs: int, max_steps: int, generator: torch.Generator):
+        self.peer_network = peer_network
         self.max_steps = max_steps
         self.recent_lengths: deque[int] = deque(maxlen=HORIZON_EPISODES)
         self.switch_at = torch.zeros(num_envs, dtype=torch.long)
@@ -78,11 +78,11 @@ class SwitchPolicy(LearnerPolicy):
             self.switch_at[rows] = torch.randint(0, self.horizon, (len(rows),), generator=generator)
 
     @staticmethod
-    def act_seeds(policies, obs, logits, generators, peer_logits=None):
+    def act_stacked(policies, obs, logits, generators, peer_logits=None):
         switch_at = torch.stack([policy.switch_at for policy in policies])
         controlled = obs["step"].long() >= switch_at
         mixed = torch.where(controlled.unsqueeze(-1), logits, peer_logits)
-        return sample_seeds(mixed, generators), controlled
+        return sample_stacked(mixed, generators), controlled
 
     def episodes_ended(self, done, generator):
         self.draw(done, generator)

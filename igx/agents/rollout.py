@@ -82,14 +82,15 @@ STEP_RECORDS = ("obs", "actions", "log_probs", "values", "next_values", "rewards
 
 @dataclass
 class Forward:
-    """What a collection asks for: the trainer's network `role` on `obs` (with its memory, if any).
+    """What a collection asks for: the trainer's network named `network` (a `Stream.network`) on
+    `obs` (with its memory, if any).
 
     The answer is (logits, values, auxiliary logits or None, memory after the step or None).
     Collections ask instead of calling the network so that a group's seeds can be answered
-    together, in one stacked pass (`igx.agents.together`).
+    together, in one stacked pass (`igx.agents.group`).
     """
 
-    role: str
+    network: str
     obs: dict[str, torch.Tensor]
     memory: torch.Tensor | None
 
@@ -119,30 +120,30 @@ class Collector:
         self.memory = memory  # recurrent nets: memory fed with the current observation
 
     @torch.no_grad()
-    def collection(self, role: str, generator: torch.Generator):
+    def collection(self, network: str, generator: torch.Generator):
         """The rollout as a coroutine: yields Forward and EnvStep requests, is sent their answers,
-        returns the Rollout (driven by `igx.agents.together.collect_together`)."""
+        returns the Rollout (driven by `igx.agents.group.collect_group`)."""
         records: dict[str, list] = {k: [] for k in STEP_RECORDS}
         finished: dict[str, list] = {"returns": [], "lengths": [], "successes": []}
         truncations = []
         first_memory = self.memory
         obs_t = to_tensors(self.obs)
-        logits, values, _, memory_after = yield Forward(role, obs_t, self.memory)
+        logits, values, _, memory_after = yield Forward(network, obs_t, self.memory)
         for t in range(self.steps):
             peer_logits = None
-            if self.policy.peer_role is not None:  # recurrent: the trunk (and memory) is shared
-                peer_logits = (yield Forward(self.policy.peer_role, obs_t, self.memory))[0]
+            if self.policy.peer_network is not None:  # recurrent: the trunk (and memory) is shared
+                peer_logits = (yield Forward(self.policy.peer_network, obs_t, self.memory))[0]
             actions, controlled = self.policy.act(obs_t, logits, generator, peer_logits)
             next_obs, reward, terminated, truncated, info = yield EnvStep(self.env, actions.numpy())
             done = terminated | truncated
             next_obs_t = to_tensors(next_obs)
             next_memory = reset_memory(memory_after, done)
-            next_logits, next_values, _, next_memory_after = yield Forward(role, next_obs_t, next_memory)
+            next_logits, next_values, _, next_memory_after = yield Forward(network, next_obs_t, next_memory)
             bootstrap = next_values.clone()
             if truncated.any():
                 envs = torch.from_numpy(np.flatnonzero(truncated))
                 final = {k: torch.from_numpy(np.ascontiguousarray(v[truncated])) for k, v in info["final_obs"].items()}
-                bootstrap[envs] = (yield Forward(role, final, select(memory_after, envs)))[1]
+                bootstrap[envs] = (yield Forward(network, final, select(memory_after, envs)))[1]
                 truncations.append((t, envs, final))
             log_probs = torch.log_softmax(logits, dim=-1)  # once for the action taken and the expert's
             step = {"obs": obs_t, "actions": actions, "log_probs": pick(log_probs, actions), "values": values,

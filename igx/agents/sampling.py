@@ -7,10 +7,10 @@ import torch
 
 def sample_actions(logits: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
     """One categorical draw per row by inverting the CDF with a uniform from `generator`."""
-    return sample_seeds(logits.unsqueeze(0), [generator])[0]
+    return sample_stacked(logits.unsqueeze(0), [generator])[0]
 
 
-def sample_seeds(logits: torch.Tensor, generators: list[torch.Generator]) -> torch.Tensor:
+def sample_stacked(logits: torch.Tensor, generators: list[torch.Generator]) -> torch.Tensor:
     """`sample_actions` for S seeds at once: logits (S, N, A), seed s drawing its N uniforms from
     generators[s], exactly the numbers it draws alone; the inversion runs once for all seeds."""
     probs = torch.softmax(logits, dim=-1)

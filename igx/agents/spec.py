@@ -76,15 +76,11 @@ class Algorithm:
         return self.names.in_figure2
 
 
-def T(name: str, coef: str, weight: str | None = None) -> Term:
-    return Term(name, coef, weight)
-
-
-PG = T("ppo_clip", "policy_coef")
-VALUE = T("value_clipped", "value_coef")
-ENTROPY = T("entropy_bonus", "entropy_coef")
-EXPERT_CE = T("expert_ce", "expert_coef")
-ENV = T("env_reward", "true_reward_coef")
+PG = Term("ppo_clip", "policy_coef")
+VALUE = Term("value_clipped", "value_coef")
+ENTROPY = Term("entropy_bonus", "entropy_coef")
+EXPERT_CE = Term("expert_ce", "expert_coef")
+ENV = Term("env_reward", "true_reward_coef")
 
 
 def policy_stream(losses, rewards=(), data_policy="learner", **kw) -> Stream:
@@ -108,21 +104,21 @@ ALGORITHMS: tuple[Algorithm, ...] = (
     Algorithm("n_distill_r",
               coefficients={"expert_coef": 0.1, "n_distill_reward_coef": 0.05},
               streams=(policy_stream((PG, VALUE, EXPERT_CE, ENTROPY),
-                                     (ENV, T("expert_log_prob", "n_distill_reward_coef")),
+                                     (ENV, Term("expert_log_prob", "n_distill_reward_coef")),
                                      immediate_excluded=("expert_log_prob",)),),
               notes="Reward r - 0.05 CE per env (the original averaged it over envs); the own step's "
                     "CE is removed from the advantage after GAE (-H_{t+1} + r_t)."),
     Algorithm("expert_matching_r",
               coefficients={"matching_coef": 0.1},
-              streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, T("expert_match", "matching_coef"))),),
+              streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, Term("expert_match", "matching_coef"))),),
               notes="Reward r + 0.1 when the action matches the expert's, - 0.1 otherwise."),
     Algorithm("advisor",
               coefficients={"expert_coef": 1.0, "aux_coef": 1.0, "advisor_alpha": 10.0},
               networks=(NetworkSpec("policy", aux_policy=True),),
-              streams=(policy_stream((T("ppo_clip", "policy_coef", "advisor_rl"),
-                                      T("value_clipped", "value_coef", "advisor_rl"),
-                                      T("expert_ce", "expert_coef", "advisor_imitation"),
-                                      T("aux_expert_ce", "aux_coef"), ENTROPY), (ENV,)),),
+              streams=(policy_stream((Term("ppo_clip", "policy_coef", "advisor_rl"),
+                                      Term("value_clipped", "value_coef", "advisor_rl"),
+                                      Term("expert_ce", "expert_coef", "advisor_imitation"),
+                                      Term("aux_expert_ce", "aux_coef"), ENTROPY), (ENV,)),),
               notes="w = pi_aux(a_E)^alpha (alpha 10), detached (the original let gradients through): "
                     "imitation weighted by w, PPO and value by 1 - w; the main head is evaluated."),
     Algorithm("elf",
@@ -131,11 +127,11 @@ ALGORITHMS: tuple[Algorithm, ...] = (
               networks=(NetworkSpec("follower"), NetworkSpec("explorer")),
               deployed="explorer", shared_trunk_families=("vizdoom",),  # the original's ViZDoom ELF
               streams=(
-                  Stream("follower", "follower", "switch", (EXPERT_CE, T("value_clipped", "value_coef", "own_control"), ENTROPY),
+                  Stream("follower", "follower", "switch", (EXPERT_CE, Term("value_clipped", "value_coef", "own_control"), ENTROPY),
                          (ENV,), peer="explorer"),
                   Stream("explorer", "explorer", "learner",
-                         (PG, VALUE, ENTROPY, T("peer_soft_ce", "follower_ce_coef", "peer_gate")),
-                         (ENV, T("peer_value_shaping", "shaping_coef")), peer="follower"),
+                         (PG, VALUE, ENTROPY, Term("peer_soft_ce", "follower_ce_coef", "peer_gate")),
+                         (ENV, Term("peer_value_shaping", "shaping_coef")), peer="follower"),
               ),
               notes="Follower: the explorer acts until a switching time uniform in {0..H-1} (H: mean length "
                     "of the last 16 explorer episodes), then the follower; CE to the expert on every step, value "
@@ -151,7 +147,7 @@ ALGORITHMS: tuple[Algorithm, ...] = (
                     "with a fresh optimiser and its own envs; the phase follows the frame count, so it survives resume."),
     Algorithm("cosil",
               coefficients={"cosil_coef": 0.05},
-              streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, T("expert_log_prob", "cosil_coef"))),),
+              streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, Term("expert_log_prob", "cosil_coef"))),),
               notes="Reward r + 0.05 log pi(a_E | s) per env; no cross-entropy loss. An extra, outside Figure 2."),
 )
 

@@ -8,7 +8,7 @@ its coefficient stays positive, as the papers write it.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Mapping
 
 import torch
 
@@ -120,11 +120,13 @@ REWARD_TERMS: dict[str, Callable[[RolloutView], torch.Tensor]] = {
 }
 
 
-def weighted_rewards(rollout: RolloutView, rewards: tuple, config: dict, names: tuple | None) -> torch.Tensor:
+def weighted_rewards(rollout: RolloutView, rewards: tuple, coefficients: Mapping[str, float],
+                     names: tuple | None) -> torch.Tensor:
+    """sum_k coefficients[coef_k] * term_k over the reward terms (those in `names`, unless None)."""
     total = torch.zeros_like(rollout.env_rewards)
     for term in rewards:
         if names is None or term.name in names:
-            total = total + float(config[term.coef]) * REWARD_TERMS[term.name](rollout)
+            total = total + coefficients[term.coef] * REWARD_TERMS[term.name](rollout)
     return total
 
 

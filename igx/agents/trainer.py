@@ -21,6 +21,7 @@ from igx.agents.gae import compute_gae
 from igx.agents.nets import ActorCritic, build_network
 from igx.agents.policies import build_policy
 from igx.agents.rollout import Collector, Rollout, state_values
+from igx.agents.settings import Settings
 from igx.agents.terms import RolloutView, once, weighted_rewards
 
 TRAIN_ENVS, EVAL_ENVS, LEARNER_RNG, EVAL_RNG = 0, 1, 2, 3
@@ -63,10 +64,11 @@ class Trainer:
     """A run's learning state: networks, optimisers, env sets, generators and counters."""
 
     def __init__(self, config: dict, seed: int):
-        self.config = config
+        self.config = config  # as the registry holds it: what group_hash reads
+        self.settings = Settings.of(config)
         self.seed = seed
-        self.algorithm = spec.get_algorithm(config["algo"])
-        self.env_info = environments.get_env_info(config["env"])
+        self.algorithm = spec.get_algorithm(self.settings.algo)
+        self.env_info = environments.get_env_info(self.settings.env)
         self.frames = 0
         self.updates = 0
         init_seed, learner_seed = seed_words(seed, LEARNER_RNG, 2)
@@ -74,17 +76,16 @@ class Trainer:
         self.eval_generator = make_generator(seed_words(seed, EVAL_RNG)[0])
         self.networks = self.build_networks(init_seed)
         self.streams = [self.build_stream(s) for s in self.algorithm.streams]
-        pool = int(config["eval_pool"]) or int(config["eval_episodes"])
         self.eval_env = environments.make_vec(
-            config["env"], [np.random.SeedSequence([seed, EVAL_ENVS, j]) for j in range(pool)])
+            self.settings.env, [np.random.SeedSequence([seed, EVAL_ENVS, j]) for j in range(self.settings.eval_envs)])
 
     # -- construction -------------------------------------------------------------------------
     def train_env(self):
-        n = int(self.config["num_envs"])
-        return environments.make_vec(self.config["env"], [np.random.SeedSequence([self.seed, TRAIN_ENVS, i]) for i in range(n)])
+        n = self.settings.num_envs
+        return environments.make_vec(self.settings.env, [np.random.SeedSequence([self.seed, TRAIN_ENVS, i]) for i in range(n)])
 
     def build_networks(self, init_seed: int) -> dict[str, ActorCritic]:
-        probe = environments.make_vec(self.config["env"], [0])  # one env: the action count, graph sizes
+        probe = environments.make_vec(self.settings.env, [0])  # one env: the action count, graph sizes
         family = self.env_info.family
         shared = family in self.algorithm.shared_trunk_families
         networks: dict[str, ActorCritic] = {}
@@ -92,18 +93,18 @@ class Trainer:
             torch.manual_seed(init_seed)
             for net in self.algorithm.networks:
                 trunk = next(iter(networks.values())).trunk if shared and networks else None
-                networks[net.name] = build_network(family, probe.num_actions, int(self.config.get("hidden_size", 0)),
+                networks[net.name] = build_network(family, probe.num_actions, self.settings.hidden_size,
                                                    probe, net.aux_policy, trunk)
         close_env(probe)
         return networks
 
     def build_stream(self, stream: spec.Stream) -> StreamState:
         network = self.networks[stream.network]
-        optimizer = torch.optim.Adam(network.parameters(), lr=float(self.config["lr"]), eps=float(self.config["adam_eps"]))
+        optimizer = torch.optim.Adam(network.parameters(), lr=self.settings.lr, eps=self.settings.adam_eps)
         env = self.train_env()
         policy = build_policy(stream.data_policy, peer=stream.peer, num_envs=env.num_envs,
                               max_steps=env.max_steps, generator=self.generator)
-        collector = Collector(env, int(self.config["steps_per_env"]), policy, network.initial_memory(env.num_envs))
+        collector = Collector(env, self.settings.steps_per_env, policy, network.initial_memory(env.num_envs))
         return StreamState(stream, collector, optimizer)
 
     @property
@@ -112,12 +113,10 @@ class Trainer:
         return self.networks[self.algorithm.deployed]
 
     # -- one update ---------------------------------------------------------------------------
-    def window(self, stream: spec.Stream) -> tuple[float, float]:
-        return tuple(b if isinstance(b, float) else float(self.config[b]) for b in stream.window)
-
     def active_streams(self) -> list[StreamState]:
-        progress = self.frames / float(self.config["frames"])
-        return [s for s in self.streams if self.window(s.stream)[0] <= progress < self.window(s.stream)[1]]
+        progress = self.frames / float(self.settings.frames)
+        return [s for s in self.streams
+                if self.settings.window(s.stream.window)[0] <= progress < self.settings.window(s.stream.window)[1]]
 
     def prepare(self, streams: list[StreamState], rollouts: list[Rollout]) -> list[StreamBatch]:
         """The active streams' rollouts with their shaped rewards, advantages and returns (all
@@ -148,18 +147,19 @@ class Trainer:
     def advantages(self, state: StreamState, rollout: Rollout) -> StreamBatch:
         """Shaped rewards, GAE advantages (own-step excluded terms removed) and value targets."""
         view = self.rollout_view(state, rollout)
-        rewards = weighted_rewards(view, state.stream.rewards, self.config, names=None)
+        coefficients = self.settings.coefficients
+        rewards = weighted_rewards(view, state.stream.rewards, coefficients, names=None)
         advantages, _ = compute_gae(rewards, rollout.values, rollout.next_values, rollout.terminated,
-                                    rollout.truncated, float(self.config["gamma"]), float(self.config["gae_lambda"]))
+                                    rollout.truncated, self.settings.gamma, self.settings.gae_lambda)
         if state.stream.immediate_excluded:  # N-Distill: -H_{t+1} + r_t, the step's own CE taken out
-            advantages = advantages - weighted_rewards(view, state.stream.rewards, self.config,
+            advantages = advantages - weighted_rewards(view, state.stream.rewards, coefficients,
                                                        names=state.stream.immediate_excluded)
         diagnostics = rollout_stats(view, state.stream.rewards, rollout.values, advantages, state.collector.policy)
         return StreamBatch(state, rollout, rewards, advantages, rollout.values + advantages, diagnostics)
 
     def evaluate(self) -> EvalResult:
         return evaluate(self.deployed, self.eval_env, self.eval_generator, self.frames,
-                        int(self.config["eval_episodes"]))
+                        self.settings.eval_episodes)
 
     def close(self) -> None:
         """Release what the environments hold outside Python (ViZDoom engines)."""

@@ -6,7 +6,7 @@ over the masked samples only, as the original normalised ELF's gated and masked 
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Mapping
 
 import torch
 
@@ -17,32 +17,32 @@ MASK_EPS = 1e-6
 Weight = tuple[torch.Tensor, bool]  # (weights, is_mask)
 
 
-def advisor_imitation_weight(mb: MinibatchView, config: dict) -> torch.Tensor:
+def advisor_imitation_weight(mb: MinibatchView, coefficients: Mapping[str, float]) -> torch.Tensor:
     """w = pi_aux(a_E)^alpha = exp(-alpha KL(onehot(a_E) || pi_aux)), detached (docs/decisions.md
     "ADVISOR's weight is detached")."""
-    return torch.exp(float(config["advisor_alpha"]) * log_prob(mb.aux_logits, mb.expert)).detach()
+    return torch.exp(coefficients["advisor_alpha"] * log_prob(mb.aux_logits, mb.expert)).detach()
 
 
-def advisor_imitation(mb: MinibatchView, config: dict) -> Weight:
-    return advisor_imitation_weight(mb, config), False
+def advisor_imitation(mb: MinibatchView, coefficients: Mapping[str, float]) -> Weight:
+    return advisor_imitation_weight(mb, coefficients), False
 
 
-def advisor_rl(mb: MinibatchView, config: dict) -> Weight:
-    return 1.0 - advisor_imitation_weight(mb, config), False
+def advisor_rl(mb: MinibatchView, coefficients: Mapping[str, float]) -> Weight:
+    return 1.0 - advisor_imitation_weight(mb, coefficients), False
 
 
-def own_control(mb: MinibatchView, config: dict) -> Weight:
+def own_control(mb: MinibatchView, coefficients: Mapping[str, float]) -> Weight:
     """ELF's follower learns values only where it was in control (on-policy returns)."""
     return mb.controlled.float(), True
 
 
-def peer_gate(mb: MinibatchView, config: dict) -> Weight:
+def peer_gate(mb: MinibatchView, coefficients: Mapping[str, float]) -> Weight:
     """ELF's gate: imitate the follower where its value says it wins (strict >, as the code)."""
     _, peer_values = mb.peer()
-    return (peer_values > float(config["winning_threshold"])).float(), True
+    return (peer_values > coefficients["winning_threshold"]).float(), True
 
 
-WEIGHTS: dict[str, Callable[[MinibatchView, dict], Weight]] = {
+WEIGHTS: dict[str, Callable[[MinibatchView, Mapping[str, float]], Weight]] = {
     "advisor_imitation": advisor_imitation,
     "advisor_rl": advisor_rl,
     "own_control": own_control,

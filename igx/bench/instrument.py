@@ -115,19 +115,19 @@ def library_sections(timer: SectionTimer) -> Iterator[None]:
 def instrument_igx(timer: SectionTimer, trainers: list) -> None:
     """Wrap the update pieces of trainers stepped together (one: a lone run): the group functions,
     the trainers' instances, and the loss-term table of this process."""
-    from igx.agents import group_rollout, optimise, rollout, stacked, terms, together, weights
+    from igx.agents import group, group_rollout, optimise, rollout, stacked, terms, weights
 
-    timer.patch(together, "update_together", "update")
+    timer.patch(group, "update_group", "update")
     timer.patch(optimise, "optimise", "optimise")  # one loop for both kinds of learner
-    timer.patch(together, "collect_together", "collect")
-    timer.patch(together.GroupAnswer, "__call__", "forward")  # recurrent networks, seed by seed
-    timer.patch(together.GroupAnswer, "all", "forward")  # feed-forward: every seed in one pass
-    timer.patch(together.GroupAnswer, "one", "forward")
-    timer.patch(together.GroupEnvs, "step", "env_step")  # a group's env sets, joined or one by one
-    timer.patch(together.GroupEnvs, "step_seeds", "env_step")
-    timer.patch(group_rollout.SeedEpisodes, "track", "track_episodes")
+    timer.patch(group, "collect_group", "collect")
+    timer.patch(group.GroupAnswer, "__call__", "forward")  # recurrent networks, seed by seed
+    timer.patch(group.GroupAnswer, "all", "forward")  # feed-forward: every seed in one pass
+    timer.patch(group.GroupAnswer, "one", "forward")
+    timer.patch(group.GroupEnvs, "step", "env_step")  # a group's env sets, joined or one by one
+    timer.patch(group.GroupEnvs, "step_stacked", "env_step")
+    timer.patch(group_rollout.GroupEpisodes, "track", "track_episodes")
     for policy_type in {type(state.collector.policy) for trainer in trainers for state in trainer.streams}:
-        timer.patch(policy_type, "act_seeds", "act")
+        timer.patch(policy_type, "act_stacked", "act")
     timer.patch(stacked.StackedAdam, "step", "adam_step")
     timer.patch(rollout, "pick", "log_prob")
     timer.patch(rollout, "to_tensors", "to_tensors")

@@ -1,7 +1,7 @@
 """igx's side of the benchmark: training frames/s, where an update's time goes, evaluation cost.
 
 Trainers are built exactly as a worker builds them (`Trainer(resolved config, seed)`, the paper's
-defaults) and stepped with `update_together`, as `igx.agents.loop.train_cohort` steps a worker's
+defaults) and stepped with `update_group`, as `igx.agents.loop.train_group` steps a worker's
 batch (a group of seeds: one stacked pass for all); the loop's metric sink, evaluations and
 checkpoints are left out here (evaluation is timed on its own, for the projection).
 
@@ -41,11 +41,11 @@ def build_trainers(algo: str, seeds: int, precision: str = "fp32", env_id: str =
 
 
 def lockstep_update(trainers: list) -> int:
-    """One update of the group, as a worker's `train_cohort` takes it; the frames consumed."""
-    from igx.agents.together import update_together
+    """One update of the group, as a worker's `train_group` takes it; the frames consumed."""
+    from igx.agents.group import update_group
 
     before = sum(t.frames for t in trainers)
-    update_together(trainers)
+    update_group(trainers)
     return sum(t.frames for t in trainers) - before
 
 

@@ -107,7 +107,7 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> int:
     Every write goes through the batch's claims (`ClaimedRegistry`): a run whose claim is gone
     (requeued, taken over, deleted) leaves the batch at the next update boundary, and nothing more
     is written or saved for it, while its batch-mates train on."""
-    from igx.agents.loop import Member, Requests, train_cohort
+    from igx.agents.loop import Requests, TrainingRun, train_group
     from igx.agents.trainer import Trainer
     from igx.runs.checkpoints import RegistryCheckpointer
     from igx.runs.claims import ClaimedRegistry
@@ -124,7 +124,7 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> int:
         log.info("claimed by %s pid %d (attempt %d)", worker.host, worker.pid, run.attempts)
         checkpointer = RegistryCheckpointer(claims, run.id, directory, log, attempt=run.attempts)
         sink = RegistrySink(claims, run.id, log, last_eval_return=run.last_eval_return)
-        members.append(Member(Trainer(run.config, run.seed), sink, checkpointer, run.id))
+        members.append(TrainingRun(Trainer(run.config, run.seed), sink, checkpointer, run.id))
     beat = Heartbeat(claims, members, HEARTBEAT_SECONDS)
 
     def look() -> Requests:
@@ -137,7 +137,7 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> int:
 
     beat.start()
     try:
-        train_cohort(members, flag, look, ended)
+        train_group(members, flag, look, ended)
     finally:
         beat.stop()
         for member in members:
@@ -153,6 +153,9 @@ def end_run(claims, member, outcome: str, log) -> None:
     if outcome != GONE:
         try:
             member.sink.flush()
+            # the row's frames are the trainer's: a run resumed from a checkpoint at its full budget
+            # ends without an update, and a heartbeat sent before the checkpoint loaded said 0
+            claims.update_progress(member.key, frames=member.trainer.frames)
             claims.set_status(member.key, outcome, message=f"{outcome} at {member.trainer.frames} frames")
             log.info("%s at %d frames", outcome, member.trainer.frames)
             return

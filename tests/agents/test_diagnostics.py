@@ -10,7 +10,7 @@ import igx.agents.diagnostics as diagnostics
 import igx.agents.trainer as trainer_module
 from igx.agents.config import resolve
 from igx.agents.terms import MinibatchView
-from igx.agents.together import update_together
+from igx.agents.group import update_group
 from igx.agents.trainer import Trainer
 
 
@@ -59,7 +59,7 @@ def elf_trainer() -> Trainer:
 
 
 def test_an_elf_update_records_both_streams_diagnostics():
-    metrics = update_together([elf_trainer()])[0]
+    metrics = update_group([elf_trainer()])[0]
     for stream in ("follower", "explorer"):
         assert metrics[f"{stream}/diag/grad_norm_max"] >= metrics[f"{stream}/diag/grad_norm"] > 0
         assert metrics[f"{stream}/diag/entropy"] > 0 and f"{stream}/diag/advantage_std" in metrics
@@ -74,12 +74,12 @@ def test_an_elf_update_records_both_streams_diagnostics():
 def test_recording_diagnostics_changes_no_result(monkeypatch):
     recorded = elf_trainer()
     for _ in range(2):
-        update_together([recorded])[0]
+        update_group([recorded])[0]
     monkeypatch.setattr(diagnostics.UpdateStats, "minibatch", lambda self, *args: None)
     monkeypatch.setattr(trainer_module, "rollout_stats", lambda *args: {})
     silent = elf_trainer()
     for _ in range(2):
-        metrics = update_together([silent])[0]
+        metrics = update_group([silent])[0]
     assert not any("/diag/" in key for key in metrics)
     for name, network in recorded.networks.items():
         for (key, a), b in zip(network.state_dict().items(), silent.networks[name].state_dict().values()):

@@ -13,7 +13,7 @@ from clitools import igx, igx_json
 from exact_resume import (assert_same_weights, declare_lost_and_requeue, enqueue, evaluation_rows, final_weights,
                           start_worker, train_uninterrupted)
 from igx.agents.config import resolve
-from igx.agents.loop import GONE, Member, evaluation_due, evaluation_frames, train_cohort
+from igx.agents.loop import GONE, TrainingRun, evaluation_due, evaluation_frames, train_group
 from igx.agents.trainer import Trainer
 from igx.bench.projection import evaluations_per_run, figure2_config
 from igx.cli.run import execute
@@ -127,9 +127,9 @@ def graph_config(**overrides) -> dict:
     return {**resolve("ppo", "example_1", "graph", {**SMALL, **overrides}).config, "seed": 0}
 
 
-def member(config: dict, sink=None, saved: bytes | None = None, key: str = "s0") -> Member:
+def member(config: dict, sink=None, saved: bytes | None = None, key: str = "s0") -> TrainingRun:
     seed = int(config["seed"])
-    return Member(Trainer(config, seed), sink or ListSink(), MemoryCheckpointer(saved), key)
+    return TrainingRun(Trainer(config, seed), sink or ListSink(), MemoryCheckpointer(saved), key)
 
 
 def stop_after(calls: int):
@@ -139,7 +139,7 @@ def stop_after(calls: int):
 
 def straight_rows(config: dict) -> list:
     alone = member(config)
-    assert train_cohort([alone], lambda: False) == {"s0": "finished"}
+    assert train_group([alone], lambda: False) == {"s0": "finished"}
     return alone.sink.rows
 
 
@@ -154,10 +154,10 @@ def test_a_stop_before_the_first_update_resumes_to_the_same_evaluations():
     config = graph_config(frames=1024, eval_every=512)
     expected = straight_rows(config)
     stopped = member(config)
-    assert train_cohort([stopped], stop_after(0)) == {"s0": "interrupted"}
+    assert train_group([stopped], stop_after(0)) == {"s0": "interrupted"}
     assert stopped.sink.rows == [] and stopped.checkpointer.frames == 0
     resumed = member(config, saved=stopped.checkpointer.saved)
-    train_cohort([resumed], lambda: False)
+    train_group([resumed], lambda: False)
     assert resumed.sink.rows == expected and frames_of(expected) == [0, 512, 1024]
 
 
@@ -165,10 +165,10 @@ def test_a_stop_after_the_frame_0_evaluation_resumes_without_evaluating_0_again(
     config = graph_config(frames=1024, eval_every=512)
     expected = straight_rows(config)
     stopped = member(config)
-    train_cohort([stopped], stop_after(1))  # one update: 256 frames, between frame 0 and 512
+    train_group([stopped], stop_after(1))  # one update: 256 frames, between frame 0 and 512
     assert frames_of(stopped.sink.rows) == [0] and stopped.checkpointer.frames == 256
     resumed = member(config, saved=stopped.checkpointer.saved)  # its evaluation generator has moved on
-    train_cohort([resumed], lambda: False)
+    train_group([resumed], lambda: False)
     assert stopped.sink.rows + resumed.sink.rows == expected
 
 
@@ -177,10 +177,10 @@ def test_a_kill_between_the_frame_0_evaluation_and_the_first_checkpoint_resumes_
     expected = straight_rows(config)
     killed = member(config, ListSink(kill_at_metrics=2))  # dies after update 2, long before update 10
     with pytest.raises(Killed):
-        train_cohort([killed], lambda: False)
+        train_group([killed], lambda: False)
     assert frames_of(killed.sink.rows) == [0] and killed.checkpointer.saved is None
     again = member(config)  # nothing saved: from scratch, frame 0 evaluated again
-    train_cohort([again], lambda: False)
+    train_group([again], lambda: False)
     assert again.sink.rows == expected and again.sink.rows[0] == killed.sink.rows[0]
 
 
@@ -188,7 +188,7 @@ def test_a_member_whose_claim_is_gone_at_its_frame_0_evaluation_leaves_before_tr
     config = graph_config(frames=512, eval_every=512)
     lost = member({**config, "seed": 1}, ListSink(lost=True), key="s1")
     mate = member(config)
-    assert train_cohort([lost, mate], lambda: False) == {"s1": GONE, "s0": "finished"}
+    assert train_group([lost, mate], lambda: False) == {"s1": GONE, "s0": "finished"}
     assert lost.trainer.frames == 0 and lost.checkpointer.saved is None
     assert mate.sink.rows == straight_rows(config)
 
@@ -199,7 +199,7 @@ def test_vizdoom_follows_the_same_schedule():
     config = {**resolve("ppo", "monster_room_1", "vizdoom", tiny).config, "seed": 0}
     doom = member(config)
     try:
-        assert train_cohort([doom], lambda: False) == {"s0": "finished"}
+        assert train_group([doom], lambda: False) == {"s0": "finished"}
     finally:
         doom.trainer.close()
     assert frames_of(doom.sink.rows) == [0, 128, 192] == evaluation_frames(config)

@@ -9,7 +9,7 @@ import torch
 
 from igx.agents import spec
 from igx.agents.config import resolve
-from igx.agents.together import update_together
+from igx.agents.group import update_group
 from igx.agents.trainer import Trainer
 
 ENVS = [("late_explore", "minigrid"), ("example_4", "graph")]
@@ -26,7 +26,7 @@ def through_checkpoint(state: dict) -> dict:
 def train(trainer: Trainer, until: int) -> list:
     evaluations = []
     while trainer.frames < until:
-        metrics = update_together([trainer])[0]
+        metrics = update_group([trainer])[0]
         assert metrics and all(math.isfinite(v) for v in metrics.values()), metrics
         if trainer.frames % int(trainer.config["eval_every"]) == 0:
             evaluations.append(trainer.evaluate())
@@ -69,7 +69,7 @@ def test_teacher_distill_then_ppo_switches_phase_by_frames():
     phases = []
     while trainer.frames < config["frames"]:
         phases.append([s.stream.name for s in trainer.active_streams()])
-        update_together([trainer])[0]
+        update_group([trainer])[0]
     assert phases == [["distill"]] * 2 + [["refine"]] * 6  # 25% of 8 updates
 
 

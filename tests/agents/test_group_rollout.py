@@ -2,7 +2,7 @@
 
 `Collector.collection` (a coroutine per seed, what recurrent networks still use) is the reference:
 driven alone, with its forwards answered by the same stack-of-one pass, it must give exactly the
-rollout `collect_seeds` gives, field by field, and leave the collector, its data policy and its
+rollout `collect_stacked` gives, field by field, and leave the collector, its data policy and its
 env in exactly the same state, for every data policy (learner, expert, ELF's switch) and with
 episodes truncated at the time limit inside the rollout.
 """
@@ -17,7 +17,7 @@ import torch
 
 from environments.minigrid.expert import DONE, TOGGLE
 from igx.agents.config import resolve
-from igx.agents.together import GroupAnswer, GroupEnvs, collect_seeds, drive_together
+from igx.agents.group import GroupAnswer, GroupEnvs, collect_stacked, drive_collections
 from igx.agents.trainer import Trainer
 
 # single_branch ends episodes at 98 steps, so 128 steps a rollout cross the time limit
@@ -39,24 +39,24 @@ def trainers_of(algo: str, seed: int, truncating: bool) -> Trainer:
 
 
 class StackOfOne:
-    """Answers coroutine requests with the stack-of-one pass `collect_seeds` uses for S = 1."""
+    """Answers coroutine requests with the stack-of-one pass `collect_stacked` uses for S = 1."""
 
     def __init__(self, trainer: Trainer):
         self.answer = GroupAnswer([trainer])
 
     def __call__(self, requests: dict) -> dict:
-        return {i: (*self.answer.one(0, r.role, r.obs), None, None) for i, r in requests.items()}
+        return {i: (*self.answer.one(0, r.network, r.obs), None, None) for i, r in requests.items()}
 
 
 def reference(trainer: Trainer, state) -> object:
     collection = state.collector.collection(state.stream.network, trainer.generator)
-    return drive_together([collection], StackOfOne(trainer), GroupEnvs([state.collector.env]))[0]
+    return drive_collections([collection], StackOfOne(trainer), GroupEnvs([state.collector.env]))[0]
 
 
 def grouped(trainer: Trainer, state) -> object:
     envs = GroupEnvs([state.collector.env])
-    return collect_seeds([state.collector], state.stream.network, [trainer.generator], GroupAnswer([trainer]),
-                         envs.step_seeds)[0]
+    return collect_stacked([state.collector], state.stream.network, [trainer.generator], GroupAnswer([trainer]),
+                         envs.step_stacked)[0]
 
 
 def assert_equal(a, b, where: str) -> None:
@@ -99,7 +99,7 @@ def test_joined_env_sets_step_as_the_sets_do_one_by_one():
     envs = GroupEnvs([c.env for c in joined])
     actions = np.random.default_rng(0).integers(0, 5, size=(100, 3, SMALL["num_envs"]))
     for row in actions:
-        together = envs.step_seeds(row)
+        together = envs.step_stacked(row)
         for seed, collector in enumerate(alone):
             obs, reward, terminated, truncated, info = collector.env.step(row[seed])
             assert_equal({k: v[seed] for k, v in together[0].items()}, obs, "obs")

@@ -11,8 +11,8 @@ from igx.agents import spec
 from igx.agents.batching import make_batches
 from igx.agents.config import resolve
 from igx.agents.recurrent import RecurrentActorCritic
-from igx.agents.together import collect_together
-from igx.agents.together import update_together
+from igx.agents.group import collect_group
+from igx.agents.group import update_group
 from igx.agents.trainer import Trainer
 
 TINY = {"frames": 128, "eval_every": 64, "eval_episodes": 2, "eval_pool": 2, "num_envs": 2, "steps_per_env": 32,
@@ -28,7 +28,7 @@ def test_sequences_recompute_the_collected_outputs_exactly():
     try:
         state = trainer.streams[0]
         network = trainer.networks["policy"]
-        rollout = collect_together([trainer], [[state]])[0][0]
+        rollout = collect_group([trainer], [[state]])[0][0]
         assert rollout.starts[0].all() and rollout.memory.shape == (32, 2, RecurrentActorCritic.memory_size)
         batches = make_batches(network, rollout, 16, 8)
         obs = {k: v.reshape(-1, *v.shape[2:]) for k, v in rollout.obs.items()}
@@ -51,7 +51,7 @@ def test_every_algorithm_trains_on_monster_room_1(algo):
     trainer = Trainer(tiny(algo), 0)
     try:
         while trainer.frames < trainer.config["frames"]:
-            metrics = update_together([trainer])[0]
+            metrics = update_group([trainer])[0]
             assert metrics and all(math.isfinite(v) for v in metrics.values())
         result = trainer.evaluate()
         assert result.episodes == 2 and -2.5 <= result.return_mean <= 2.5
@@ -77,13 +77,13 @@ def test_resume_is_exact_on_vizdoom(algo):
     straight, first, second = Trainer(config, 0), Trainer(config, 0), Trainer(config, 0)
     try:
         while straight.frames < 256:
-            update_together([straight])[0]
-        update_together([first])[0]
+            update_group([straight])[0]
+        update_group([first])[0]
         buffer = io.BytesIO()
         torch.save(first.state_dict(), buffer)
         second.load_state_dict(torch.load(io.BytesIO(buffer.getvalue()), weights_only=True))
         while second.frames < 256:
-            update_together([second])[0]
+            update_group([second])[0]
         for name, net in straight.networks.items():
             for key, tensor in net.state_dict().items():
                 assert torch.equal(tensor, second.networks[name].state_dict()[key]), f"{name}.{key}"

@@ -16,9 +16,9 @@ import torch
 
 from igx.agents import stacked
 from igx.agents.config import resolve
-from igx.agents.loop import Member, Requests, in_step, train_cohort
+from igx.agents.loop import Requests, TrainingRun, in_lockstep, train_group
 from igx.agents.nets import MinigridActorCritic
-from igx.agents.together import update_together
+from igx.agents.group import update_group
 from igx.cpu import bf16_units
 from igx.agents.trainer import Trainer
 
@@ -34,7 +34,7 @@ def train_together(config: dict, seeds: list[int]) -> tuple[list[Trainer], dict[
     trainers = [Trainer({**config, "seed": s}, s) for s in seeds]
     evaluations: dict[int, list] = {s: [] for s in seeds}
     while trainers[0].frames < config["frames"]:
-        update_together(trainers)
+        update_group(trainers)
         if trainers[0].frames % config["eval_every"] == 0:
             for seed, trainer in zip(seeds, trainers):
                 evaluations[seed].append(trainer.evaluate())
@@ -159,12 +159,12 @@ class ListSink:
         pass
 
 
-def members_of(config: dict, seeds: list[int], saved: dict[int, bytes] | None = None) -> list[Member]:
-    return [Member(Trainer({**config, "seed": s}, s), ListSink(), MemoryCheckpointer((saved or {}).get(s)), f"s{s}")
+def members_of(config: dict, seeds: list[int], saved: dict[int, bytes] | None = None) -> list[TrainingRun]:
+    return [TrainingRun(Trainer({**config, "seed": s}, s), ListSink(), MemoryCheckpointer((saved or {}).get(s)), f"s{s}")
             for s in seeds]
 
 
-def outcomes(members: list[Member], outcome: str) -> dict[str, str]:
+def outcomes(members: list[TrainingRun], outcome: str) -> dict[str, str]:
     return {member.key: outcome for member in members}
 
 
@@ -177,15 +177,15 @@ def test_a_group_resumes_exactly_even_from_checkpoints_of_different_ages():
     config = config_of("ppo", "late_explore", "minigrid")
     seeds = [0, 1, 2]
     straight = members_of(config, seeds)
-    assert train_cohort(straight, lambda: False) == outcomes(straight, "finished")
+    assert train_group(straight, lambda: False) == outcomes(straight, "finished")
     early = members_of(config, seeds)
-    assert train_cohort(early, stop_after(2)) == outcomes(early, "interrupted")  # all three at 512 frames
+    assert train_group(early, stop_after(2)) == outcomes(early, "interrupted")  # all three at 512 frames
     late = members_of(config, [1])
-    train_cohort(late, stop_after(5))  # seed 1 further on, at 1280 frames
+    train_group(late, stop_after(5))  # seed 1 further on, at 1280 frames
     saved = {m.trainer.seed: m.checkpointer.saved for m in early}
     saved[1] = late[0].checkpointer.saved
     resumed = members_of(config, seeds, saved)
-    assert train_cohort(resumed, lambda: False) == outcomes(resumed, "finished")
+    assert train_group(resumed, lambda: False) == outcomes(resumed, "finished")
     for before, again, member in zip(early, resumed, straight):
         before_rows = before.sink.rows if before.trainer.seed != 1 else late[0].sink.rows
         assert before_rows + again.sink.rows == member.sink.rows
@@ -193,7 +193,7 @@ def test_a_group_resumes_exactly_even_from_checkpoints_of_different_ages():
 
 
 def requests_after(looks: int, **keys):
-    """`look` for train_cohort: nothing for the first `looks` calls, then Requests(**keys)."""
+    """`look` for train_group: nothing for the first `looks` calls, then Requests(**keys)."""
     count = iter(range(looks + 1))
     return lambda: Requests(**{k: frozenset(v) for k, v in keys.items()}) if next(count, looks) >= looks else Requests()
 
@@ -204,15 +204,15 @@ def test_one_member_leaves_the_batch_and_the_others_train_on_unchanged():
     resumed alone from its checkpoint, ends as if it had never stopped."""
     config = config_of("ppo", "late_explore", "minigrid")
     straight = members_of(config, [0, 1, 2])
-    train_cohort(straight, lambda: False)
+    train_group(straight, lambda: False)
     disturbed = members_of(config, [0, 1, 2])
-    result = train_cohort(disturbed, lambda: False, requests_after(2, stop={"s1"}, gone={"s2"}))
+    result = train_group(disturbed, lambda: False, requests_after(2, stop={"s1"}, gone={"s2"}))
     assert result == {"s0": "finished", "s1": "interrupted", "s2": "gone"}
     assert disturbed[1].trainer.frames < straight[1].trainer.frames  # it really left early
     assert disturbed[0].sink.rows == straight[0].sink.rows
     assert_same_state(disturbed[0].trainer, straight[0].trainer)
     resumed = members_of(config, [1], {1: disturbed[1].checkpointer.saved})
-    assert train_cohort(resumed, lambda: False) == {"s1": "finished"}
+    assert train_group(resumed, lambda: False) == {"s1": "finished"}
     assert disturbed[1].sink.rows + resumed[0].sink.rows == straight[1].sink.rows
     assert_same_state(resumed[0].trainer, straight[1].trainer)
 
@@ -221,8 +221,8 @@ def test_members_update_together_only_at_the_same_point_of_the_same_configuratio
     config = config_of("ppo", "example_1", "graph")
     other = config_of("ppo", "example_1", "graph", lr=5e-4)
     members = members_of(config, [0, 1]) + members_of(other, [2])
-    update_together([members[0].trainer])
-    cohorts = in_step(members)
+    update_group([members[0].trainer])
+    cohorts = in_lockstep(members)
     assert sorted(sorted(m.trainer.seed for m in c) for c in cohorts) == [[0], [1], [2]]
-    update_together([members[1].trainer])
-    assert sorted(sorted(m.trainer.seed for m in c) for c in in_step(members)) == [[0, 1], [2]]
+    update_group([members[1].trainer])
+    assert sorted(sorted(m.trainer.seed for m in c) for c in in_lockstep(members)) == [[0, 1], [2]]

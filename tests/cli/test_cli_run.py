@@ -59,7 +59,10 @@ def test_resume_continues_an_interrupted_run(igx_home):
     assert igx_json("ls", "--json")[0]["status"] == "interrupted"
     result = igx("resume")
     assert result.exit_code == 0, result.output
-    assert igx_json("ls", "--json")[0]["status"] == "finished"
+    resumed = igx_json("ls", "--json")[0]
+    # its checkpoint was already at the full budget: it ends with no update, and the row still
+    # says how far it trained (not the 0 a heartbeat sent before the checkpoint loaded)
+    assert resumed["status"] == "finished" and resumed["frames"] == 8192
     assert "nothing to resume" in igx("resume").output
 
 

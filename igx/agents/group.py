@@ -15,18 +15,18 @@ import torch
 
 from igx.agents import stacked
 from igx.agents.diagnostics import episode_metrics
-from igx.agents.group_rollout import SeedsForward, collect_seeds, stack_rows
+from igx.agents.group_rollout import GroupForward, collect_stacked, stack_rows
 from igx.agents.optimise import optimise_group
 from igx.agents.rollout import EnvStep, Rollout
 from igx.agents.trainer import StreamBatch, StreamState, Trainer
 
 
-def update_together(trainers: list[Trainer]) -> list[dict[str, float]]:
+def update_group(trainers: list[Trainer]) -> list[dict[str, float]]:
     """One update of every trainer of a group (a group of one included), each trainer's metrics:
     collect -> prepare (rewards, GAE) -> optimise, the streams learning in table order (ELF: the
     follower first, so that the explorer's gate reads the follower just updated)."""
     streams = active_streams(trainers)
-    rollouts = collect_together(trainers, streams)
+    rollouts = collect_group(trainers, streams)
     batches = [trainer.prepare(mine, collected) for trainer, mine, collected in zip(trainers, streams, rollouts)]
     metrics: list[dict[str, float]] = [{} for _ in trainers]
     for position in range(len(streams[0])):
@@ -56,7 +56,7 @@ def stream_metrics(trainer: Trainer, batch: StreamBatch, learned: dict[str, floa
     return {f"{prefix}{key}": value for key, value in values.items()}
 
 
-def collect_together(trainers: list[Trainer], active: list[list[StreamState]]) -> list[list[Rollout]]:
+def collect_group(trainers: list[Trainer], active: list[list[StreamState]]) -> list[list[Rollout]]:
     """Each trainer's rollouts of its active streams. A trainer's streams collect one after the
     other (they draw from its one generator, in table order); the trainers collect in lockstep:
     feed-forward networks as one (S, N) batch (`igx.agents.group_rollout`), recurrent ones as
@@ -65,15 +65,16 @@ def collect_together(trainers: list[Trainer], active: list[list[StreamState]]) -
     rollouts: list[list] = [[] for _ in trainers]
     for position in range(len(active[0])):
         states = [streams[position] for streams in active]
-        role = states[0].stream.network
+        network = states[0].stream.network
         envs = GroupEnvs([state.collector.env for state in states])
         try:
-            if getattr(trainers[0].networks[role], "stackable", False):
-                results = collect_seeds([state.collector for state in states], role,
-                                        [trainer.generator for trainer in trainers], answer, envs.step_seeds)
+            if getattr(trainers[0].networks[network], "stackable", False):
+                results = collect_stacked([state.collector for state in states], network,
+                                          [trainer.generator for trainer in trainers], answer, envs.step_stacked)
             else:
-                collections = [state.collector.collection(role, trainer.generator) for trainer, state in zip(trainers, states)]
-                results = drive_together(collections, answer, envs)
+                collections = [state.collector.collection(network, trainer.generator)
+                               for trainer, state in zip(trainers, states)]
+                results = drive_collections(collections, answer, envs)
         finally:
             envs.release()
         for mine, rollout in zip(rollouts, results):
@@ -81,7 +82,7 @@ def collect_together(trainers: list[Trainer], active: list[list[StreamState]]) -
     return rollouts
 
 
-def drive_together(collections: list, answer, envs: "GroupEnvs") -> list:
+def drive_collections(collections: list, answer, envs: "GroupEnvs") -> list:
     """Run collection coroutines side by side: forward requests are answered a round at a time,
     env steps once every collection asks for one."""
     results: list = [None] * len(collections)
@@ -113,7 +114,7 @@ class GroupEnvs:
         """Coroutine requests: each env set stepped with its own actions."""
         return {i: r.env.step(r.actions) for i, r in requests.items()}
 
-    def step_seeds(self, actions: np.ndarray) -> tuple:
+    def step_stacked(self, actions: np.ndarray) -> tuple:
         """Every env set stepped with its row of `actions` (S, N): the answers stacked (S, N, ...)."""
         if self.joinable:
             if self.joined is None:
@@ -143,7 +144,7 @@ def by_seed(answer: tuple, seeds: int) -> tuple:
             {"final_obs": {k: split(v) for k, v in info["final_obs"].items()}, "success": split(info["success"])})
 
 
-class GroupAnswer(SeedsForward):
+class GroupAnswer(GroupForward):
     """Answers a group's collection: stackable networks in one stacked pass for all seeds (a
     seed's own stack of one for its few truncated envs); recurrent networks' coroutine requests
     seed by seed. Parameters are stacked once per update (nothing learns while the group
@@ -151,29 +152,29 @@ class GroupAnswer(SeedsForward):
 
     def __init__(self, trainers: list[Trainer]):
         self.trainers = trainers
-        self.precision = str(trainers[0].config.get("precision", "fp32"))
+        self.precision = trainers[0].settings.precision
         self.stacks: dict[str, stacked.Params] = {}
 
-    def params(self, role: str) -> stacked.Params:
-        if role not in self.stacks:
-            networks = [t.networks[role] for t in self.trainers]
-            self.stacks[role] = stacked.for_acting(stacked.stack_parameters(networks, trainable=False),
+    def params(self, network: str) -> stacked.Params:
+        if network not in self.stacks:
+            networks = [t.networks[network] for t in self.trainers]
+            self.stacks[network] = stacked.for_acting(stacked.stack_parameters(networks, trainable=False),
                                                    networks[0], self.precision)
-        return self.stacks[role]
+        return self.stacks[network]
 
     def __call__(self, requests: dict) -> dict:
         """Coroutine requests (recurrent networks): each seed's own network, with its memory."""
-        return {i: self.trainers[i].networks[r.role].step(r.obs, r.memory) for i, r in requests.items()}
+        return {i: self.trainers[i].networks[r.network].step(r.obs, r.memory) for i, r in requests.items()}
 
-    def all(self, role, obs):
-        return self.outputs(role, self.params(role), obs)
+    def all(self, network, obs):
+        return self.outputs(network, self.params(network), obs)
 
-    def one(self, seed, role, obs):
-        params = {k: v[seed:seed + 1] for k, v in self.params(role).items()}
-        logits, values = self.outputs(role, params, {k: v.unsqueeze(0) for k, v in obs.items()})
+    def one(self, seed, network, obs):
+        params = {k: v[seed:seed + 1] for k, v in self.params(network).items()}
+        logits, values = self.outputs(network, params, {k: v.unsqueeze(0) for k, v in obs.items()})
         return logits[0], values[0]
 
-    def outputs(self, role: str, params: stacked.Params, obs: dict) -> tuple[torch.Tensor, torch.Tensor]:
+    def outputs(self, network: str, params: stacked.Params, obs: dict) -> tuple[torch.Tensor, torch.Tensor]:
         with stacked.precision_context(self.precision):
-            logits, values, _ = self.trainers[0].networks[role].stacked_outputs(params, obs)
+            logits, values, _ = self.trainers[0].networks[network].stacked_outputs(params, obs)
         return logits.float(), values.float()
