@@ -1,6 +1,7 @@
 """Running the CLI as a user types it (typer's CliRunner) and reading its JSON."""
 
 import json
+import sqlite3
 
 from typer.testing import CliRunner
 
@@ -16,3 +17,12 @@ def igx_json(*args: str):
     result = igx(*args)
     assert result.exit_code == 0, result.output
     return json.loads(result.stdout)
+
+
+def dump(path) -> list[str]:
+    """A SQLite registry file as SQL statements: equal dumps mean nothing stored changed."""
+    connection = sqlite3.connect(path)
+    try:
+        return list(connection.iterdump())
+    finally:
+        connection.close()

@@ -85,7 +85,8 @@ def curves_command(
 
     One row per evaluation point: run_id, group, algo, env, seed, frames, return_mean, return_std,
     episode_length_mean, success_rate, episodes, then config.KEY for each configuration key whose
-    value differs between the selected groups (empty where a group lacks the key).
+    value differs between the selected groups (empty where a group lacks the key), then tag.KEY for
+    each `igx tag` key of the selected runs (empty where a run lacks it).
 
     With --metrics: every training metric row instead (losses, episode statistics, diagnostics),
     as run_id, key, frames, value."""

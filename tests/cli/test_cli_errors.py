@@ -1,20 +1,11 @@
 """Bad input: one line naming what was wrong and what is valid, exit 2, nothing stored changed."""
 
-import sqlite3
 
 import pytest
 
-from clitools import igx, igx_json
+from clitools import dump, igx, igx_json
 
 RUN = ("run", "--frames", "2048")
-
-
-def dump(path) -> list[str]:
-    connection = sqlite3.connect(path)
-    try:
-        return list(connection.iterdump())
-    finally:
-        connection.close()
 
 
 @pytest.mark.parametrize("args, fragment", [

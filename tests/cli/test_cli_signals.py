@@ -27,7 +27,9 @@ def running_with_progress():
     return runs and runs[0]["status"] == "running" and runs[0]["frames"] > 0 and runs[0]
 
 
-@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+# SIGINT runs with -m slow: the default suite keeps SIGTERM here and SIGINT in test_run_outcomes.py
+@pytest.mark.parametrize("signum, code", [pytest.param(signal.SIGINT, 130, marks=pytest.mark.slow),
+                                          (signal.SIGTERM, 143)])
 def test_signal_to_igx_run_checkpoints_and_interrupts(igx_home, signum, code):
     cli = start_cli(igx_home, *RUN)
     wait_for(running_with_progress, timeout=120)

@@ -6,19 +6,11 @@ import sqlite3
 
 import pytest
 
-from clitools import igx, igx_json
+from clitools import dump, igx, igx_json
 from igx.report.bench import add_run
 from igx.runs.registry import Registry
 
 FRAMES = [0, 2048]
-
-
-def dump(path) -> list[str]:
-    connection = sqlite3.connect(path)
-    try:
-        return list(connection.iterdump())
-    finally:
-        connection.close()
 
 
 @pytest.fixture

@@ -1,4 +1,5 @@
-"""The real things, started once per test session on loopback: a PostgreSQL server and a Ray cluster.
+"""The real things, started once per test session on loopback: a Ray cluster here, and the
+PostgreSQL server of tests/conftest.py.
 
 Missing dependencies fail these tests with what to install; they never skip, since a skipped test
 would hide a regression (CI installs `.[test,ray,postgres]` and Debian's `postgresql`).
@@ -14,7 +15,6 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # helpers beside this file, in spawned children too
 
-from pgserver import INSTALL_HINT, PostgresServer, server_binaries, server_user  # noqa: E402
 
 # Ray otherwise advertises the machine's outward address; this makes it bind and advertise
 # 127.0.0.1, so every byte between driver, GCS, raylet and workers stays on loopback. It must be set
@@ -34,23 +34,6 @@ def require(module: str, extra: str):
     except ImportError:
         pytest.fail(f"{module} is not installed: pip install '.[{extra}]' (the distributed tests need it)",
                     pytrace=False)
-
-
-@pytest.fixture(scope="session")
-def postgres_server():
-    require("psycopg", "postgres")
-    binaries = server_binaries()
-    if binaries is None:
-        pytest.fail(f"no PostgreSQL server binaries found: {INSTALL_HINT}", pytrace=False)
-    server = PostgresServer(binaries, server_user()).start()
-    yield server
-    server.stop()
-
-
-@pytest.fixture
-def pg_url(postgres_server):
-    """A fresh, empty PostgreSQL database for one test."""
-    return postgres_server.new_database()
 
 
 @pytest.fixture(scope="session")

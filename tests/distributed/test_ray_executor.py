@@ -125,6 +125,7 @@ def test_rerunning_the_sweep_is_idempotent_and_any_machine_reads_it(twin, cluste
     assert not another_machine.exists()  # reading a server registry needs no data directory
 
 
+@pytest.mark.slow  # the default suite keeps a full sweep through Ray into PostgreSQL
 def test_a_killed_ray_worker_leaves_its_run_lost_and_resume_is_exact(twin, ray_cluster, cluster_home, drivers):
     url, storage = os.environ["IGX_DATABASE_URL"], cluster_home / "storage"
     driver = drivers("run", *SWEEP, "--executor", "ray", "--ray-address", ray_cluster, "--storage", str(storage))
@@ -151,6 +152,7 @@ def test_a_killed_ray_worker_leaves_its_run_lost_and_resume_is_exact(twin, ray_c
     assert igx_json("show", run.id, "--json")["attempts"] == 2
 
 
+@pytest.mark.slow  # the default suite keeps a full sweep through Ray into PostgreSQL
 def test_ctrl_c_on_the_driver_checkpoints_and_stops_the_cluster_runs(twin, ray_cluster, cluster_home, drivers):
     url, storage = os.environ["IGX_DATABASE_URL"], cluster_home / "storage"
     sweep = ["run", *SWEEP, "--seeds", str(SEEDS), "--storage", str(storage)]

@@ -41,7 +41,13 @@ def stacked_final_obs(info, ended):
     return {key: np.stack([info["final_obs"][i][key] for i in ended]) for key in OBSERVATION_KEYS}
 
 
-@pytest.mark.parametrize("map_id", list(MAPS))
+# Three maps in the default suite (every table is shared; these differ most: a corridor, a room
+# with doors, an open room), the other five with -m slow.
+DEFAULT_REPLAY_MAPS = ("single_branch", "late_explore", "open")
+
+
+@pytest.mark.parametrize("map_id", [m if m in DEFAULT_REPLAY_MAPS else pytest.param(m, marks=pytest.mark.slow)
+                                    for m in MAPS])
 def test_replay_matches_gymnasium_sync_vector_env(map_id):
     seeds = [1000 * (list(MAPS).index(map_id) + 1) + i for i in range(NUM_ENVS)]
     sync = gymnasium.vector.SyncVectorEnv([lambda: ImpossiblyGoodEnv(map_id) for _ in seeds],

@@ -39,7 +39,8 @@ def _assert_obs_equal(vec_obs, gym_obs, where):
         assert np.array_equal(vec_obs[key], np.asarray(gym_obs[key])), (where, key)
 
 
-@pytest.mark.parametrize("env_id", ["monster_room_1", "monster_room_2"])
+# monster_room_2 with -m slow: both rooms are one layout table apart, and each takes tens of seconds
+@pytest.mark.parametrize("env_id", ["monster_room_1", pytest.param("monster_room_2", marks=pytest.mark.slow)])
 def test_replay_matches_gymnasium_sync_vector_env(env_id):
     seeds = [11 * (k + 1) for k in range(NUM_ENVS)]
     sync = gymnasium.vector.SyncVectorEnv([lambda: MonsterRoomEnv(env_id) for _ in seeds],

@@ -1,4 +1,5 @@
-"""Registries for the export tests (one IGX_HOME each), a PostgreSQL server, the packages needed.
+"""Registries for the export tests (one IGX_HOME each) and the packages needed (the PostgreSQL
+server is tests/conftest.py's).
 
 Missing export packages fail these tests with what to install; they never skip (a skip would
 hide a regression). Runs of known content are written by runs_data.py.
@@ -6,33 +7,11 @@ hide a regression). Runs of known content are written by runs_data.py.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
 
-from export.runs_data import require
 from igx.runs.registry import Registry
-
-sys.path.insert(0, str(Path(__file__).parents[1] / "distributed"))  # the throwaway PostgreSQL server
-
-from pgserver import INSTALL_HINT, PostgresServer, server_binaries, server_user  # noqa: E402
-
-
-@pytest.fixture(scope="session")
-def postgres_server():
-    require("psycopg", "postgres")
-    binaries = server_binaries()
-    if binaries is None:
-        pytest.fail(f"no PostgreSQL server binaries found: {INSTALL_HINT}", pytrace=False)
-    server = PostgresServer(binaries, server_user()).start()
-    yield server
-    server.stop()
-
-
-@pytest.fixture
-def pg_url(postgres_server):
-    return postgres_server.new_database()
 
 
 @pytest.fixture

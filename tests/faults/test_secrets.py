@@ -5,34 +5,21 @@ any password is accepted) serves a URL that carries one."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
 from clitools import igx
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "distributed"))
-from pgserver import INSTALL_HINT, PostgresServer, server_binaries, server_user  # noqa: E402
 
 PASSWORD = "s3cret-Hq4vR8"
 TINY_RUN = ("run", "--algo", "ppo", "--env", "example_1", "--frames", "2048", "--eval-every", "2048",
             "--set", "eval_episodes=16", "--jobs", "1")
 
 
-@pytest.fixture(scope="module")
-def server():
-    binaries = server_binaries()
-    if binaries is None:
-        pytest.fail(f"no PostgreSQL server binaries found: {INSTALL_HINT}", pytrace=False)
-    started = PostgresServer(binaries, server_user()).start()
-    yield started
-    started.stop()
-
-
 @pytest.fixture
-def secret_url(server, igx_home, monkeypatch) -> str:
-    url = server.new_database().replace("://igx@", f"://igx:{PASSWORD}@")
+def secret_url(postgres_server, igx_home, monkeypatch) -> str:
+    url = postgres_server.new_database().replace("://igx@", f"://igx:{PASSWORD}@")
     monkeypatch.setenv("IGX_DATABASE_URL", url)
     return url
 
@@ -65,7 +52,7 @@ def test_info_listings_runs_and_their_logs_never_show_the_password(secret_url, i
         assert PASSWORD.encode() not in path.read_bytes(), path
 
 
-def test_error_messages_never_show_the_password(secret_url, server, monkeypatch):
+def test_error_messages_never_show_the_password(secret_url, postgres_server, monkeypatch):
     unknown = igx("show", "zzzz")
     assert unknown.exit_code == 2 and PASSWORD not in printed(unknown)
     for url in (secret_url.rsplit("/", 1)[0] + "/no_such_database",  # the server refuses it

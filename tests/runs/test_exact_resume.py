@@ -21,6 +21,8 @@ def twin(tmp_path_factory):
     return evaluation_rows(registry, run_id), final_weights(run_dir(run_id))
 
 
+@pytest.mark.slow  # the default suite keeps exact resume per algorithm (tests/agents/test_every_algorithm.py)
+# and the fault suite's crash tests; this one kills at random moments, for minutes
 def test_sigkill_at_random_moments_then_resume_is_exact(tmp_path, twin, monkeypatch):
     rows, weights = twin
     home = tmp_path / "killed"
