@@ -38,6 +38,7 @@ def bench():
     return igx_json("bench", "--quick", "--json", "--repeats", "1", "--seconds", "0.2")
 
 
+@pytest.mark.slow  # one real `igx bench --quick` for all of these: over a minute
 def test_every_comparison_is_reported(bench):
     assert all(key in bench for key in TOP_LEVEL_KEYS)
     for section, keys in FIGURES.items():
@@ -45,6 +46,7 @@ def test_every_comparison_is_reported(bench):
             assert positive_finite(bench[section][key]), (section, key, bench[section][key])
 
 
+@pytest.mark.slow  # one real `igx bench --quick` for all of these: over a minute
 def test_env_steps_and_memory_are_positive(bench):
     assert set(bench["env_steps"]) == {"16", "256"}
     for row in bench["env_steps"].values():
@@ -52,6 +54,7 @@ def test_env_steps_and_memory_are_positive(bench):
     assert len(bench["peak_rss_mb"]) >= 9 and all(positive_finite(mb) for mb in bench["peak_rss_mb"].values())
 
 
+@pytest.mark.slow  # one real `igx bench --quick` for all of these: over a minute
 def test_time_shares_cover_the_wall_time(bench):
     for name in ("ppo_igx", "ppo_igx_grouped_10", "ppo_sb3", "elf_igx"):
         shares = bench["time_shares"][name]["shares"]
@@ -61,12 +64,14 @@ def test_time_shares_cover_the_wall_time(bench):
         assert positive_finite(shares["optimise"]) and positive_finite(shares["env_step"])
 
 
+@pytest.mark.slow  # one real `igx bench --quick` for all of these: over a minute
 def test_every_figure2_algorithm_has_a_speed(bench):
     speeds = bench["algorithms_fps"]
     assert len(speeds) == 9 and all(positive_finite(s["fps"]) and s["source"] for s in speeds.values())
     assert bench["projection"]["runs"] == 720
 
 
+@pytest.mark.slow  # one real `igx bench --quick` for all of these: over a minute
 def test_versions_threads_and_precision_are_stated(bench):
     from igx.cpu import bf16_units
 

@@ -3,6 +3,8 @@ a few updates, metric rows present and finite, evaluations recorded."""
 
 import math
 
+import pytest
+
 from igx.agents import spec
 from igx.agents.config import resolve
 from igx.cli.run import execute
@@ -13,6 +15,7 @@ TINY = {"frames": 2048, "eval_every": 1024, "eval_episodes": 16, "num_envs": 4, 
         "minibatch_size": 64}
 
 
+@pytest.mark.slow  # the default suite trains and resumes every algorithm in tests/agents/test_every_algorithm.py
 def test_every_algorithm_writes_metrics_and_evaluations(igx_home):
     igx_home.mkdir(parents=True)
     registry = Registry()

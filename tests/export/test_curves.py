@@ -10,6 +10,11 @@ import pandas as pd
 from clitools import igx
 from export.runs_data import add_group
 
+def read(path, **options) -> pd.DataFrame:
+    """The table as written: ids and group hashes are text even when they happen to be all digits."""
+    return pd.read_csv(path, dtype={"run_id": str, "group": str}, **options)
+
+
 CURVE_COLUMNS = ["run_id", "group", "algo", "env", "seed", "frames", "return_mean", "return_std",
                  "episode_length_mean", "success_rate", "episodes"]
 
@@ -22,7 +27,7 @@ def test_csv_holds_every_point_and_the_configuration_keys_that_differ(homes, tmp
     target = tmp_path / "curves.csv"
     result = igx("export", "curves", str(target))
     assert result.exit_code == 0, result.output
-    table = pd.read_csv(target, float_precision="round_trip")
+    table = read(target, float_precision="round_trip")
     assert list(table.columns) == CURVE_COLUMNS + ["config.frames", "config.lr", "config.note"]
     assert len(table) == 4 * 4 + 2
     runs = {run.id: run for run in registry.list_runs(limit=None)}
@@ -40,11 +45,11 @@ def test_csv_holds_every_point_and_the_configuration_keys_that_differ(homes, tmp
 
     narrowed = igx("export", "curves", str(target), "--group", "fa57", "--env", "example_1")
     assert narrowed.exit_code == 0, narrowed.output
-    table = pd.read_csv(target)
+    table = read(target)
     assert sorted(set(table.run_id)) == sorted(fast)
     assert list(table.columns) == CURVE_COLUMNS  # one group: no configuration key differs
     one = igx("export", "curves", str(target), fast[1][:6])
-    assert one.exit_code == 0 and set(pd.read_csv(target).run_id) == {fast[1]}
+    assert one.exit_code == 0 and set(read(target).run_id) == {fast[1]}
 
 
 def test_igx_tags_are_columns_of_their_own(homes, tmp_path):
@@ -53,7 +58,7 @@ def test_igx_tags_are_columns_of_their_own(homes, tmp_path):
     assert igx("tag", tagged, "baseline=yes").exit_code == 0
     target = tmp_path / "curves.csv"
     assert igx("export", "curves", str(target)).exit_code == 0
-    table = pd.read_csv(target)
+    table = read(target)
     assert list(table.columns) == CURVE_COLUMNS + ["tag.baseline"]
     assert set(table[table.run_id == tagged]["tag.baseline"]) == {"yes"}
     assert table[table.run_id == plain]["tag.baseline"].isna().all()
