@@ -244,8 +244,7 @@ def mlflow_command(
         return
     from igx.report.frame import evaluations_of
 
-    client = exporter.open_client(tracking_uri)
-    target = exporter.experiment_id(client, experiment, artifacts)
+    client, target = exporter.open_store(tracking_uri, experiment, artifacts)
     existing = exporter.runs_by_igx_id(client, target)
     points = evaluations_of(registry, [run.id for run in runs])
     logged = sum(exporter.export_run(client, target, registry, run, points[run.id], existing.get(run.id)) for run in runs)

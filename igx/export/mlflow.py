@@ -54,6 +54,23 @@ def open_client(tracking_uri: str):
     return MlflowClient(tracking_uri=tracking_uri)
 
 
+STORE_FORMS = "sqlite:///PATH (the default), file:PATH, postgresql://..., mysql://..., http(s)://HOST of an MLflow server"
+
+
+def open_store(tracking_uri: str, experiment: str, artifact_location: str | None = None):
+    """(client, experiment id) of `tracking_uri`; a URI MLflow cannot open is a ConfigError naming
+    it and the forms it takes (MLflow reports it only when the store is first used)."""
+    from mlflow.exceptions import MlflowException
+
+    try:
+        client = open_client(tracking_uri)
+        return client, experiment_id(client, experiment, artifact_location)
+    except MlflowException as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"--tracking-uri {tracking_uri}: MLflow cannot open it ({reason}); "
+                          f"valid stores: {STORE_FORMS}") from None
+
+
 def experiment_id(client, name: str, artifact_location: str | None = None) -> str:
     found = client.get_experiment_by_name(name)
     if found is not None:

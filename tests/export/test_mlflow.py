@@ -75,6 +75,16 @@ def test_without_mlflow_it_says_what_to_install(homes, monkeypatch):
     assert not (homes.path("home") / "mlflow").exists()
 
 
+def test_a_tracking_uri_mlflow_cannot_open_is_one_line_naming_the_valid_stores(homes):
+    require("mlflow", "mlflow")
+    add_group(homes.use("home"), env="example_1", algo="ppo", seeds=[0])
+    refused = igx("export", "mlflow", "--tracking-uri", "bogus://x")
+    assert refused.exit_code == 2, refused.output
+    assert "--tracking-uri bogus://x: MLflow cannot open it" in refused.stderr
+    assert "valid stores: sqlite:///PATH" in refused.stderr and "Traceback" not in refused.output
+    assert len(refused.stderr.strip().splitlines()) == 1
+
+
 def test_igx_tags_and_notes_travel_to_mlflow_and_follow_changes(homes):
     """`igx tag` keys arrive as `igx.tag.<key>` (a removed one goes), notes as the run's description."""
     require("mlflow", "mlflow")
