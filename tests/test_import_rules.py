@@ -54,15 +54,8 @@ FORBIDDEN = (
 TORCH_FREE = "igx.report"
 
 # Function-level imports that close a cycle: (importer, imported) -> why it is lazy, and for the
-# ones that are a smell rather than a choice, what would remove it.
-DELIBERATE_LAZY_CYCLES: dict[tuple[str, str], str] = {
-    ("environments.vizdoom", "environments.vizdoom.vector"):
-        "deliberate: `import environments` must not load the ViZDoom engine; vector.py imports the "
-        "package's names (NUM_ACTIONS, resolve_vizdoom_id), which a names module of its own would hold",
-    ("igx.runs.tags", "igx.runs.registry"):
-        "smell: tags.py needs database_now, which lives in registry.py that imports tags.py; "
-        "database_now belongs in db.py",
-}
+# ones that are a smell rather than a choice, what would remove it. None at present.
+DELIBERATE_LAZY_CYCLES: dict[tuple[str, str], str] = {}
 
 
 @dataclass(frozen=True)

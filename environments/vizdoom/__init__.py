@@ -4,6 +4,7 @@ Importing this package loads only map data (standard library): ``vizdoom`` is im
 engine is built (``environments.vizdoom.game``), so listing environments stays fast and works without
 vizdoom installed. Modules:
 
+* ``names``: ids, gymnasium ids and aliases, the action count (standard library only);
 * ``geometry``, ``layouts``: the maps as geometry (sectors, doors, windows, exits, poses, waypoints);
 * ``udmf``, ``wad``: the UDMF map text and the cached PWAD ViZDoom loads;
 * ``game``: one configured engine; ``episode``, ``rules``, ``expert``, ``frames``: the task;
@@ -17,17 +18,8 @@ from typing import Sequence
 
 from environments.base import EnvInfo, Seed
 from environments.vizdoom.layouts import LAYOUTS
+from environments.vizdoom.names import GYM_IDS, NAMES, NUM_ACTIONS, resolve_vizdoom_id
 from environments.vizdoom.rules import MAX_STEPS
-
-NUM_ACTIONS = 4  # forward, turn left, turn right, use
-
-# igx id -> (paper name, gymnasium id, aliases: the original's ids)
-_NAMES: dict[str, tuple[str, str, tuple[str, ...]]] = {
-    "monster_room_1": ("Monster Room 1", "igx/MonsterRoom1-v0",
-                       ("ImpossiblyGoodVizDoomMonsterRoom1-v0", "ImpossiblyGoodVizDoomMonsterRoom-v0")),
-    "monster_room_2": ("Monster Room 2", "igx/MonsterRoom2-v0",
-                       ("ImpossiblyGoodVizDoomMonsterRoom2-v0", "ImpossiblyGoodVizDoomMonsterHall-v0")),
-}
 
 
 def _size(layout_id: str) -> str:
@@ -45,22 +37,8 @@ VIZDOOM_ENVS: tuple[EnvInfo, ...] = tuple(
     EnvInfo(id=env_id, paper_name=paper_name, gym_id=gym_id, family="vizdoom", max_steps=MAX_STEPS,
             size=_size(env_id), num_actions=NUM_ACTIONS, v_expert=None, v_agent_optimal=None, aliases=aliases,
             expert_success_rate=EXPERT_SUCCESS_RATE, expert_success_interval=EXPERT_SUCCESS_INTERVAL)
-    for env_id, (paper_name, gym_id, aliases) in _NAMES.items()
+    for env_id, (paper_name, gym_id, aliases) in NAMES.items()
 )
-
-# Every accepted spelling (igx id, gymnasium id, alias), lower-cased -> igx id.
-GYM_IDS: dict[str, str] = {info.gym_id: info.id for info in VIZDOOM_ENVS} | {
-    alias: info.id for info in VIZDOOM_ENVS for alias in info.aliases}
-_SPELLINGS: dict[str, str] = {name.lower(): env_id for name, env_id in GYM_IDS.items()} | {
-    env_id: env_id for env_id in _NAMES}
-
-
-def resolve_vizdoom_id(name: str) -> str:
-    """The igx id (``monster_room_1`` / ``monster_room_2``) of an igx id, gymnasium id or alias."""
-    try:
-        return _SPELLINGS[name.strip().lower()]
-    except KeyError:
-        raise KeyError(f"unknown ViZDoom environment {name!r}; valid: {', '.join(_NAMES)}") from None
 
 
 def make_vec(env_id: str, seeds: Sequence[Seed], engine_core: int | None = None):

@@ -39,9 +39,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from environments.base import Seed, make_generator
-from environments.vizdoom import NUM_ACTIONS, resolve_vizdoom_id
 from environments.vizdoom.episode import EpisodeStart, MonsterRoomEpisode, draw_episode_start
 from environments.vizdoom.game import DoomRoom
+from environments.vizdoom.names import NUM_ACTIONS, resolve_vizdoom_id
 from environments.vizdoom.rules import MAX_STEPS
 from environments.vizdoom.wad import wad_path
 

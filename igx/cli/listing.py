@@ -306,7 +306,7 @@ def info_command(as_json: bool = typer.Option(False, "--json", help="Print a JSO
     """Print the resolved data directory, database URL (without its password) and versions."""
     from igx import __version__
     from igx.runs import paths
-    from igx.runs.db import registry_url
+    from igx.runs.db_urls import registry_url
 
     url = paths.database_url()
     registry_url(url)  # a URL no command can use is a configuration error here too (exit 2)

@@ -41,7 +41,7 @@ class ClaimedRegistry:
         return self.registry.set_status(run_id, status, error=error, message=message, claim=self.tokens[run_id])
 
     def release(self, run_id: str) -> None:
-        """This worker is done with the run (it ended or left the batch): no more heartbeats.
+        """This worker is done with the run (it ended or left its group): no more heartbeats.
         A new dict, not a change in place: the heartbeat thread may be reading the old one."""
         self.tokens = {rid: token for rid, token in self.tokens.items() if rid != run_id}
 

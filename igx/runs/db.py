@@ -2,13 +2,10 @@
 
 SQLite under many worker processes is where "database is locked" comes from (Optuna #820, MLflow
 #6490). The cure here: WAL (readers never block the writer), `busy_timeout` 30 s, `BEGIN IMMEDIATE`
-for every write (a deferred transaction that later upgrades to a write lock fails at once instead of
-waiting), short transactions, and a jittered back-off that keeps retrying a locked write for at
-least RETRY_SECONDS beyond the busy timeout. All SQLite specifics live in the dialect hooks below.
-
-Only a SQLite *file* or PostgreSQL can be a registry: an in-memory SQLite database exists inside
-one process, and the CLI and every worker are separate processes, each of which would see its own
-empty registry. A URL is named in messages without its password (`paths.hide_passwords`).
+for every write, short transactions, and a jittered back-off that keeps retrying a locked write for
+at least RETRY_SECONDS beyond the busy timeout. This module holds `Database` (those rules), its
+errors, the registry's clock and the network file-system check; the URLs igx accepts are in
+`db_urls.py`, the engine and its SQLite hooks in `db_engine.py`, the upserts in `db_upserts.py`.
 
 A registry on a full disk fails its writes with `RegistryFull`, which the CLI reports with exit
 status 1 (not a usage error) and the worker catches to checkpoint and stop.
@@ -16,32 +13,30 @@ status 1 (not a usage error) and the worker catches to checkpoint and stop.
 
 from __future__ import annotations
 
-import os
 import random
 import shutil
 import sqlite3
 import time
-import urllib.parse
 import warnings
-import weakref
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import TypeVar
 
 import sqlalchemy as sa
-from sqlalchemy.dialects import postgresql, sqlite
-from sqlalchemy.engine import Connection, Engine
+from sqlalchemy.engine import Connection
 
 from igx.errors import ConfigError, RegistryError
 from igx.runs import paths
+from igx.runs.db_engine import BUSY_TIMEOUT_MS, WRITE_OPTION, create_engine, dispose_in_forked_children
+from igx.runs.db_engine import is_disk_full, is_lock_contention, is_read_only
+from igx.runs.db_urls import VALID_URLS, missing_driver_message, registry_url, sqlite_file, without_password
 
 T = TypeVar("T")
 
-BUSY_TIMEOUT_MS = 30_000
 RETRY_SECONDS = 120.0  # after the first "locked" failure, which already waited BUSY_TIMEOUT_MS
 MAX_BACKOFF_SECONDS = 5.0
 NETWORK_FILESYSTEMS = ("nfs", "nfs4", "cifs", "smb3", "smbfs", "fuse.sshfs")
-_WRITE = "igx_write"  # execution option that turns the next BEGIN into BEGIN IMMEDIATE
 _warned_paths: set[str] = set()
 
 
@@ -67,11 +62,11 @@ class Database:
         self.display_url = paths.hide_passwords(parsed.render_as_string(hide_password=True))
         self.dialect = parsed.get_backend_name()
         self.retry_seconds = retry_seconds
-        self.sqlite_path = _sqlite_file(parsed) if self.dialect == "sqlite" else None
-        self.read_only = _is_read_only(parsed, self.sqlite_path)
+        self.sqlite_path = sqlite_file(parsed) if self.dialect == "sqlite" else None
+        self.read_only = is_read_only(parsed, self.sqlite_path)
         self.on_network_fs = self.sqlite_path is not None and _on_network_fs(self.sqlite_path)
-        self.engine = _create_engine(parsed, self.sqlite_path, self.read_only)
-        _dispose_in_forked_children(self.engine)
+        self.engine = create_engine(parsed, self.sqlite_path, self.read_only)
+        dispose_in_forked_children(self.engine)
 
     @property
     def location(self) -> str:
@@ -91,7 +86,7 @@ class Database:
         except sa.exc.DBAPIError as exc:
             if isinstance(exc, sa.exc.OperationalError) and "readonly" in str(exc.orig).lower():
                 raise ReadOnlyRegistry(message) from exc  # e.g. a read-only mount we did not detect
-            if _is_disk_full(exc):
+            if is_disk_full(exc):
                 raise RegistryFull(self._disk_full_message(what)) from exc
             raise
 
@@ -150,7 +145,7 @@ class Database:
         def one_transaction() -> T:
             with self.engine.connect() as conn:
                 if write:
-                    conn.execution_options(**{_WRITE: True})
+                    conn.execution_options(**{WRITE_OPTION: True})
                 with conn.begin():
                     return work(conn)
 
@@ -165,7 +160,7 @@ class Database:
             except (sa.exc.OperationalError, sqlite3.OperationalError) as exc:
                 # raw DBAPI calls (the WAL switch while other processes create the file) raise
                 # sqlite3's own error, unwrapped: it is the same contention, retried the same way
-                if not _is_lock_contention(exc):
+                if not is_lock_contention(exc):
                     raise
                 now = time.monotonic()
                 first_failure = first_failure if first_failure is not None else now
@@ -184,43 +179,12 @@ def open_database(url: str, *, retry_seconds: float = RETRY_SECONDS) -> Database
     try:
         db = Database(url, retry_seconds=retry_seconds)
     except ImportError as exc:
-        raise ConfigError(_missing_driver(url, exc)) from exc
+        raise ConfigError(missing_driver_message(url, exc)) from exc
     except sa.exc.ArgumentError as exc:  # e.g. a query argument the dialect refuses
-        raise ConfigError(f"cannot use registry URL {_without_password(url)}: {exc}; {VALID_URLS}") from exc
+        raise ConfigError(f"cannot use registry URL {without_password(url)}: {exc}; {VALID_URLS}") from exc
     if db.sqlite_path is not None and not db.sqlite_path.exists():
         paths.ensure_dir(db.sqlite_path.parent, what="registry directory")
     return db
-
-
-VALID_URLS = "use a SQLite file (sqlite:////abs/path/registry.db) or PostgreSQL (postgresql://user@host/db)"
-SUPPORTED_BACKENDS = ("sqlite", "postgresql")
-
-
-def registry_url(url: str) -> sa.URL:
-    """`url` parsed, with igx's default driver; ConfigError, naming the URL without its password
-    and what is valid, for one that cannot be parsed, names another database, or is in memory."""
-    shown = _without_password(url)
-    try:
-        parsed = with_default_driver(sa.make_url(url))
-    except sa.exc.ArgumentError:
-        raise ConfigError(f"registry URL {shown} is not a database URL; {VALID_URLS}") from None
-    except ValueError as exc:  # SQLAlchemy turns the port into an int without checking it
-        raise ConfigError(f"registry URL {shown} cannot be parsed ({_parse_problem(url, exc)}); {VALID_URLS}") from None
-    backend = parsed.get_backend_name()
-    if backend not in SUPPORTED_BACKENDS:
-        raise ConfigError(f"registry URL {shown}: the registry supports SQLite and PostgreSQL, not {backend}; {VALID_URLS}")
-    if backend == "sqlite" and _sqlite_file(parsed) is None:
-        raise ConfigError(f"registry URL {shown} is an in-memory SQLite database, which every igx process"
-                          f" (the command, each worker) would see empty; {VALID_URLS}")
-    return parsed
-
-
-def _parse_problem(url: str, exc: ValueError) -> str:
-    try:
-        urllib.parse.urlsplit(url).port
-    except ValueError:
-        return "its port is not a number"
-    return str(exc)
 
 
 def format_bytes(count: int) -> str:
@@ -233,133 +197,19 @@ def format_bytes(count: int) -> str:
     return f"{size:.0f} {unit}" if unit == "B" or size >= 10 else f"{size:.1f} {unit}"
 
 
-def with_default_driver(parsed: sa.URL) -> sa.URL:
-    """A bare `postgresql://` URL means psycopg (3), the driver `igx[postgres]` installs;
-    SQLAlchemy's own default would be psycopg2. An explicit `postgresql+driver://` is kept."""
-    if parsed.drivername == "postgresql":
-        return parsed.set(drivername="postgresql+psycopg")
-    return parsed
+def machine_now() -> datetime:
+    """This machine's clock, in UTC."""
+    return datetime.now(timezone.utc)
 
 
-def _missing_driver(url: str, exc: ImportError) -> str:
-    shown = _without_password(url)
-    if url.startswith("postgresql"):
-        driver = exc.name or "psycopg"
-        return f"registry URL {shown} needs the PostgreSQL driver {driver}: pip install 'igx[postgres]'"
-    return f"cannot use registry URL {shown}: {exc}"
-
-
-def _without_password(url: str) -> str:
-    """`url` as messages show it; a pattern, not SQLAlchemy, so that it works on URLs that fail
-    to parse too (a bad port is exactly such a URL)."""
-    return paths.hide_passwords(url)
-
-
-def upsert(conn: Connection, table: sa.Table, rows: Sequence[dict], keys: Sequence[str]) -> None:
-    """Insert `rows`, overwriting the non-key columns of rows whose `keys` already exist."""
-    if not rows:
-        return
-    statement = _dialect_insert(conn, table)
-    updated = {name: statement.excluded[name] for name in rows[0] if name not in keys}
-    statement = statement.on_conflict_do_update(index_elements=list(keys), set_=updated)
-    conn.execute(statement, list(rows))
-
-
-def insert_ignoring_conflicts(
-    conn: Connection, table: sa.Table, rows: Sequence[dict], keys: Sequence[str]
-) -> None:
-    """Insert `rows`, skipping those whose `keys` already exist (a concurrent enqueue won)."""
-    if rows:
-        statement = _dialect_insert(conn, table).on_conflict_do_nothing(index_elements=list(keys))
-        conn.execute(statement, list(rows))
-
-
-def _dialect_insert(conn: Connection, table: sa.Table):  # type: ignore[no-untyped-def]
-    """`INSERT ... ON CONFLICT` exists in both supported dialects, each with its own construct."""
-    inserts = {"sqlite": sqlite.insert, "postgresql": postgresql.insert}
-    if conn.dialect.name not in inserts:
-        raise RegistryError(f"the registry supports SQLite and PostgreSQL, not {conn.dialect.name}")
-    return inserts[conn.dialect.name](table)
-
-
-def _create_engine(parsed: sa.URL, path: Path | None, read_only: bool) -> Engine:
-    if parsed.get_backend_name() != "sqlite":
-        return sa.create_engine(parsed, pool_pre_ping=True)
-    if path is not None and read_only:
-        parsed = _read_only_sqlite_url(path)
-    engine = sa.create_engine(parsed)
-    _install_sqlite_hooks(engine)
-    return engine
-
-
-def _install_sqlite_hooks(engine: Engine) -> None:
-    """SQLAlchemy's recipe for taking transaction control away from the sqlite3 module."""
-
-    @sa.event.listens_for(engine, "connect")
-    def on_connect(dbapi_connection, _record) -> None:  # type: ignore[no-untyped-def]
-        dbapi_connection.isolation_level = None  # sqlite3 emits no BEGIN of its own
-        cursor = dbapi_connection.cursor()
-        cursor.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
-        cursor.execute("PRAGMA foreign_keys=ON")  # per connection; the cascades depend on it
-        # FULL: every commit is fsynced before it returns. Under WAL, NORMAL lets the last commits
-        # roll back after a power loss while the checkpoints they describe (fsynced) survive. The
-        # cost, one fsync a commit, is what `python -m igx.bench.registry_load --writes-only` measures.
-        cursor.execute("PRAGMA synchronous=FULL")
-        cursor.close()
-
-    @sa.event.listens_for(engine, "begin")
-    def on_begin(conn: Connection) -> None:
-        write = conn.get_execution_options().get(_WRITE, False)
-        conn.exec_driver_sql("BEGIN IMMEDIATE" if write else "BEGIN")
-
-
-def _sqlite_file(parsed: sa.URL) -> Path | None:
-    """The database file of a SQLite URL (plain or `file:` URI form); None for in-memory."""
-    database = parsed.database or ""
-    if database.startswith("file:"):
-        database = urllib.parse.unquote(urllib.parse.urlsplit(database).path)
-    if database in ("", ":memory:") or parsed.query.get("mode") == "memory":
-        return None
-    return Path(database).expanduser().absolute()
-
-
-def _is_read_only(parsed: sa.URL, path: Path | None) -> bool:
-    if parsed.query.get("mode") == "ro":
-        return True
-    if path is None or not path.exists():
-        return False
-    # root passes every permission check, but a file with no write bit at all was made read-only
-    # on purpose (archived results), so honour that too.
-    return not os.access(path, os.W_OK) or not (path.stat().st_mode & 0o222)
-
-
-def _read_only_sqlite_url(path: Path) -> sa.URL:
-    query = {"mode": "ro", "uri": "true"}
-    wal_present = Path(f"{path}-wal").exists() and Path(f"{path}-shm").exists()
-    if not os.access(path.parent, os.W_OK) and not wal_present:
-        # A WAL reader must create the -shm file; where it cannot, read the file as a snapshot.
-        query["immutable"] = "1"
-    return sa.URL.create("sqlite", database="file:" + urllib.parse.quote(str(path)), query=query)
-
-
-def _is_lock_contention(exc: Exception) -> bool:
-    text = str(getattr(exc, "orig", exc)).lower()
-    if "locked" in text or "busy" in text:
-        return True
-    # PostgreSQL: serialization failure, deadlock, lock not available
-    orig = getattr(exc, "orig", exc)
-    code = getattr(orig, "pgcode", None) or getattr(orig, "sqlstate", None)
-    return code in ("40001", "40P01", "55P03")
-
-
-def _is_disk_full(exc: sa.exc.DBAPIError) -> bool:
-    """SQLITE_FULL ("database or disk is full"), or PostgreSQL's disk_full (SQLSTATE 53100)."""
-    orig = getattr(exc, "orig", exc)
-    if getattr(orig, "sqlite_errorcode", None) == sqlite3.SQLITE_FULL:
-        return True
-    if "database or disk is full" in str(orig).lower():
-        return True
-    return (getattr(orig, "pgcode", None) or getattr(orig, "sqlstate", None)) == "53100"
+def database_now(conn: Connection) -> datetime:
+    """The registry's one clock (docs/decisions.md "Heartbeats, lost and stalled runs"): a
+    database server's own time, so that a client whose clock is off can neither make a live run
+    look lost nor a dead one alive; SQLite has no server, and every writer shares this machine's
+    clock."""
+    if conn.dialect.name == "postgresql":
+        return conn.execute(sa.select(sa.func.now())).scalar_one().astimezone(timezone.utc)
+    return machine_now()
 
 
 def _on_network_fs(path: Path) -> bool:
@@ -384,17 +234,3 @@ def filesystem_type(path: Path) -> str | None:
             if best is None or depth >= best[0]:
                 best = (depth, fstype)
     return best[1] if best else None
-
-
-def _dispose_in_forked_children(engine: Engine) -> None:
-    """A forked child must not reuse its parent's SQLite connections (that corrupts locks)."""
-    if not hasattr(os, "register_at_fork"):
-        return
-    ref = weakref.ref(engine)
-
-    def drop_inherited_connections() -> None:
-        inherited = ref()
-        if inherited is not None:
-            inherited.dispose(close=False)
-
-    os.register_at_fork(after_in_child=drop_inherited_connections)

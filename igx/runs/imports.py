@@ -23,6 +23,7 @@ import sqlalchemy as sa
 from sqlalchemy.engine import Connection
 
 from igx.errors import IgxError
+from igx.runs.db import database_now
 from igx.runs.records import ENDED_STATUSES, iso_utc
 from igx.runs.schema import evaluations, metrics, run_annotations, run_tags, runs, status_events
 from igx.runs.schema import effective_status
@@ -68,8 +69,6 @@ class ImportReport:
 
 def read_runs(registry, run_ids: list[str]) -> Iterator[RunData]:
     """The runs of `run_ids` in that order, READ_CHUNK at a time, each chunk one snapshot."""
-    from igx.runs.registry import database_now
-
     for start in range(0, len(run_ids), READ_CHUNK):
         chunk = run_ids[start:start + READ_CHUNK]
 
@@ -143,7 +142,6 @@ def import_runs(registry, arrivals: Callable[[], Iterable[Arrival]], source: str
     """Write every arriving run in one transaction; ImportConflict (nothing written) on the first
     disagreement. `arrivals` is called afresh if the transaction has to be retried; `source`
     names the bundle in the runs' history."""
-    from igx.runs.registry import database_now
 
     def work(conn: Connection) -> ImportReport:
         now = database_now(conn)

@@ -22,7 +22,8 @@ from sqlalchemy.engine import Connection
 import igx
 from igx.errors import RegistryError
 from igx.runs import schema
-from igx.runs.db import Database, upsert
+from igx.runs.db import Database
+from igx.runs.db_upserts import upsert
 
 MigrationStep = Callable[[Connection], None]
 

@@ -16,7 +16,8 @@ import sqlalchemy as sa
 from sqlalchemy.engine import Connection
 
 from igx.errors import ConfigError, UnknownRun
-from igx.runs.db import upsert
+from igx.runs.db import Database, database_now
+from igx.runs.db_upserts import upsert
 from igx.runs.records import iso_utc
 from igx.runs.schema import run_annotations, run_tags, runs
 
@@ -59,7 +60,7 @@ def _check_runs_exist(conn: Connection, run_ids: Iterable[str]) -> None:
 class RunFinding:
     """The registry's methods for tags, notes, group prefixes and completion candidates."""
 
-    _db: object  # igx.runs.db.Database, set by Registry.__init__
+    _db: Database  # set by Registry.__init__
 
     def set_tags(self, run_ids: list[str], tags: dict[str, str], remove: Iterable[str] = ()) -> dict[str, dict]:
         """Set `tags` (key -> value, replacing a key's old value) and remove the keys in `remove`
@@ -81,8 +82,6 @@ class RunFinding:
         """Append a note to the run `run_id` (a full id), stamped with the registry's clock."""
 
         def write(conn: Connection) -> Note:
-            from igx.runs.registry import database_now  # registry.py imports this module
-
             _check_runs_exist(conn, [run_id])
             at = database_now(conn)
             conn.execute(sa.insert(run_annotations).values(run_id=run_id, at=at, text=text))

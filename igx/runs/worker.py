@@ -47,25 +47,25 @@ class Heartbeat(threading.Thread):
     exits, so no thread is inside the database driver while the interpreter shuts down (CPython
     can abort then)."""
 
-    def __init__(self, claims: "ClaimedRegistry", members, period: float):
+    def __init__(self, claims: "ClaimedRegistry", training_runs, period: float):
         super().__init__(name="igx-heartbeat")
-        self.claims, self.members, self.period = claims, members, period
+        self.claims, self.training_runs, self.period = claims, training_runs, period
         self.done = threading.Event()
         self.gone: set[str] = set()  # claims lost, seen by a beat: the loop drops them next
-        self.progress = {member.key: ProgressClock(member.trainer.frames) for member in members}
+        self.progress = {run.key: ProgressClock(run.trainer.frames) for run in training_runs}
 
     def run(self) -> None:
         while not self.done.wait(self.period):
             self.beat()
 
     def beat(self) -> None:
-        from igx.runs.registry import Progress
+        from igx.runs.heartbeats import Progress
 
         report = {}
-        for member in self.members:
-            clock = self.progress[member.key]
-            clock.observe(member.trainer.frames)
-            report[member.key] = Progress(member.trainer.frames, clock.longest_gap)
+        for run in self.training_runs:
+            clock = self.progress[run.key]
+            clock.observe(run.trainer.frames)
+            report[run.key] = Progress(run.trainer.frames, clock.longest_gap)
         try:
             self.gone |= self.claims.heartbeat(report).gone
         except Exception:  # a missed beat is retried next period; staleness is judged at 60 s
@@ -101,22 +101,22 @@ def run_logger(run_id: str, path) -> logging.Logger:
     return log
 
 
-def train_batch(registry, runs, worker, flag: StopFlag) -> int:
-    """Train one claimed batch (runs of one group) in lockstep; returns the batch's exit code.
+def train_claimed_group(registry, runs, worker, flag: StopFlag) -> int:
+    """Train the runs one claim took (seeds of one group) in lockstep; returns their exit code.
 
-    Every write goes through the batch's claims (`ClaimedRegistry`): a run whose claim is gone
-    (requeued, taken over, deleted) leaves the batch at the next update boundary, and nothing more
-    is written or saved for it, while its batch-mates train on."""
+    Every write goes through the group's claims (`ClaimedRegistry`): a run whose claim is gone
+    (requeued, taken over, deleted) leaves the group at the next update boundary, and nothing more
+    is written or saved for it, while the other seeds train on."""
     from igx.agents.loop import Requests, TrainingRun, train_group
     from igx.agents.trainer import Trainer
     from igx.runs.checkpoints import RegistryCheckpointer
     from igx.runs.claims import ClaimedRegistry
     from igx.runs.paths import run_dir
-    from igx.runs.registry import HEARTBEAT_SECONDS
+    from igx.runs.liveness import HEARTBEAT_SECONDS
     from igx.runs.sink import RegistrySink
 
     claims = ClaimedRegistry(registry, runs)
-    members, logs = [], {}
+    training_runs, logs = [], {}
     for run in runs:
         directory = run_dir(run.id)
         log = logs[run.id] = run_logger(run.id, directory / "log.txt")
@@ -124,49 +124,51 @@ def train_batch(registry, runs, worker, flag: StopFlag) -> int:
         log.info("claimed by %s pid %d (attempt %d)", worker.host, worker.pid, run.attempts)
         checkpointer = RegistryCheckpointer(claims, run.id, directory, log, attempt=run.attempts)
         sink = RegistrySink(claims, run.id, log, last_eval_return=run.last_eval_return)
-        members.append(TrainingRun(Trainer(run.config, run.seed), sink, checkpointer, run.id))
-    beat = Heartbeat(claims, members, HEARTBEAT_SECONDS)
+        training_runs.append(TrainingRun(Trainer(run.config, run.seed), sink, checkpointer, run.id))
+    beat = Heartbeat(claims, training_runs, HEARTBEAT_SECONDS)
 
     def look() -> Requests:
         asked = claims.stop_requests()
         return Requests(stop=frozenset(asked.stop), gone=frozenset(asked.gone | beat.gone))
 
-    def ended(member, outcome: str) -> None:  # recorded at once: `igx ls` shows a stopped seed stopped
-        end_run(claims, member, outcome, logs[member.key])
-        claims.release(member.key)  # no more heartbeats for it
+    def ended(training_run, outcome: str) -> None:  # recorded at once: `igx ls` shows a stopped seed stopped
+        end_run(claims, training_run, outcome, logs[training_run.key])
+        claims.release(training_run.key)  # no more heartbeats for it
 
     beat.start()
     try:
-        train_group(members, flag, look, ended)
+        train_group(training_runs, flag, look, ended)
     finally:
         beat.stop()
-        for member in members:
-            member.trainer.close()  # ViZDoom engines are child processes
+        for training_run in training_runs:
+            training_run.trainer.close()  # ViZDoom engines are child processes
     return EXIT_OK
 
 
-def end_run(claims, member, outcome: str, log) -> None:
+def end_run(claims, training_run, outcome: str, log) -> None:
     """Record a run's outcome through its claim; a run whose claim is gone is left untouched."""
     from igx.agents.loop import GONE
     from igx.runs.records import ClaimLost
 
     if outcome != GONE:
         try:
-            member.sink.flush()
+            training_run.sink.flush()
             # the row's frames are the trainer's: a run resumed from a checkpoint at its full budget
             # ends without an update, and a heartbeat sent before the checkpoint loaded said 0
-            claims.update_progress(member.key, frames=member.trainer.frames)
-            claims.set_status(member.key, outcome, message=f"{outcome} at {member.trainer.frames} frames")
-            log.info("%s at %d frames", outcome, member.trainer.frames)
+            frames = training_run.trainer.frames
+            claims.update_progress(training_run.key, frames=frames)
+            claims.set_status(training_run.key, outcome, message=f"{outcome} at {frames} frames")
+            log.info("%s at %d frames", outcome, frames)
             return
         except ClaimLost:
             pass
     log.warning("the claim on this run is gone (requeued, taken over or deleted): stopped at %d frames"
-                " without touching its files", member.trainer.frames)
+                " without touching its files", training_run.trainer.frames)
 
 
-def fail_batch(registry, runs, error: str) -> None:
-    """Record the batch's failure where the registry still takes writes (a full disk may not)."""
+def fail_claimed_group(registry, runs, error: str) -> None:
+    """Record the failure of the runs one claim took where the registry still takes writes (a
+    full disk may not)."""
     from igx.runs.claims import ClaimedRegistry
     from igx.runs.records import ClaimLost
 
@@ -213,7 +215,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: int, flag: StopFlag,
                     auto_batch: bool = False) -> int:
-    """Claim batches until none is left (or a stop); a failing batch is recorded and we go on."""
+    """Claim groups of runs until none is left (or a stop); a failing group is recorded and we
+    go on."""
     from igx.agents.config import default_batch_for_env
     from igx.errors import RegistryError
 
@@ -224,10 +227,10 @@ def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: in
         if not runs:
             break
         try:
-            train_batch(registry, runs, worker, flag)
+            train_claimed_group(registry, runs, worker, flag)
         except Exception as exc:
-            fail_batch(registry, runs, failure_text(exc))
-            logging.getLogger("igx.worker").error("batch %s failed: %s", ",".join(r.id for r in runs),
+            fail_claimed_group(registry, runs, failure_text(exc))
+            logging.getLogger("igx.worker").error("runs %s failed: %s", ",".join(r.id for r in runs),
                                                   last_line(failure_text(exc)))
             exit_code = EXIT_FAILED
             if isinstance(exc, RegistryError):  # the registry takes no writes (a full disk): claim no more

@@ -6,9 +6,9 @@ import pytest
 from typer.testing import CliRunner
 
 from clitools import igx
+from igx.bench.registry_fill import add_run
 from igx.cli import app
 from igx.cli.choices import complete_algorithm, complete_environment, complete_group, complete_run_id
-from igx.report.bench import add_run
 from igx.runs.registry import Registry
 
 

@@ -5,8 +5,8 @@ unique prefix of a group hash (an ambiguous one names the candidates)."""
 import pytest
 
 from clitools import igx, igx_json
+from igx.bench.registry_fill import add_run
 from igx.cli.output import differing_config_keys
-from igx.report.bench import add_run
 from igx.runs.registry import Registry
 
 FRAMES = [2048 * (i + 1) for i in range(4)]

@@ -7,9 +7,9 @@ import pytest
 from rich.console import Console
 
 from clitools import igx
+from igx.bench.registry_fill import add_run
 from igx.cli import output
 from igx.cli.catalog import algorithms_table, environments_table
-from igx.report.bench import add_run
 from igx.runs.registry import Registry
 
 WIDTH = 80

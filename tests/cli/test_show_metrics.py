@@ -4,8 +4,8 @@ import json
 
 from typer.testing import CliRunner
 
+from igx.bench.registry_fill import add_run
 from igx.cli import app
-from igx.report.bench import add_run
 from igx.runs.registry import Registry
 
 

@@ -7,7 +7,7 @@ import sqlite3
 import pytest
 
 from clitools import dump, igx, igx_json
-from igx.report.bench import add_run
+from igx.bench.registry_fill import add_run
 from igx.runs.registry import Registry
 
 FRAMES = [0, 2048]

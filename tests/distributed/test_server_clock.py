@@ -7,15 +7,16 @@ from datetime import datetime, timedelta, timezone
 
 import pytest
 
-from igx.runs import registry as registry_module
+from igx.runs import db as db_module
+from igx.runs.heartbeats import Progress
 from igx.runs.records import NewRun, WorkerIdentity
-from igx.runs.registry import Progress, Registry
+from igx.runs.registry import Registry
 
 ELSEWHERE = WorkerIdentity("other-node.example", 4242, 1.0e9)  # liveness can only go by the heartbeat
 
 
 def clock_off_by(monkeypatch, seconds: float) -> None:
-    monkeypatch.setattr(registry_module, "_now", lambda: datetime.now(timezone.utc) + timedelta(seconds=seconds))
+    monkeypatch.setattr(db_module, "machine_now", lambda: datetime.now(timezone.utc) + timedelta(seconds=seconds))
 
 
 @pytest.mark.parametrize("skew", [-90.0, 90.0])

@@ -34,8 +34,9 @@ def write_like_a_worker(results, claimed, go, url: str, run_id: str, batches: in
     import time
     from types import SimpleNamespace
 
+    from igx.runs.heartbeats import Progress
     from igx.runs.records import WorkerIdentity
-    from igx.runs.registry import Progress, Registry
+    from igx.runs.registry import Registry
     from igx.runs.sink import RegistrySink
 
     try:

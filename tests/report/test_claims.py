@@ -4,8 +4,8 @@ Holm over a claim's comparisons, the threshold semantics, G1 and G2."""
 import pytest
 
 import environments
+from igx.bench.registry_fill import add_run
 from igx.cli.compare import default_configuration
-from igx.report.bench import add_run
 from igx.report.claims import CLAIMS
 from igx.report.evidence import Gates
 from igx.report.pipeline import Query, compare, judge_claims

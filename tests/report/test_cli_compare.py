@@ -11,10 +11,10 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
+from igx.bench.registry_fill import add_run
 from igx.cli import guarded
 from igx.cli.compare import compare_command
 from igx.cli.replay import replay_command
-from igx.report.bench import add_run
 from igx.runs.registry import Registry
 
 FRAMES = [2048 * (i + 1) for i in range(10)]
@@ -142,7 +142,7 @@ def test_mismatched_schedules_are_refused(igx_home):
 
 def test_report_modules_never_import_torch(igx_home):
     code = ("import sys, typer\n"
-            "import igx.report.pipeline, igx.report.claim_tables, igx.report.bench, igx.cli.compare\n"
+            "import igx.report.pipeline, igx.report.claim_tables, igx.bench.registry_fill, igx.cli.compare\n"
             "from typer.testing import CliRunner\n"
             "app = typer.Typer(); app.command('compare')(igx.cli.compare.compare_command); app.command('x')(lambda: None)\n"
             "result = CliRunner().invoke(app, ['compare', '--figure', '2', '--resamples', '10'])\n"

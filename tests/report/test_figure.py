@@ -10,8 +10,8 @@ import pytest
 from matplotlib.colors import to_rgb, to_rgba
 
 import environments
+from igx.bench.registry_fill import add_run
 from igx.report import grid
-from igx.report.bench import add_run
 from igx.report.cells import Cell, build_cells
 from igx.report.figure import build_figure2, curve_of
 from igx.report.frame import load_frame

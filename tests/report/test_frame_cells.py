@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from igx.report.bench import add_run
+from igx.bench.registry_fill import add_run
 from igx.report.cells import ScheduleMismatch, build_cells, primary_cells, protocol_notes, selection_notes
 from igx.report.frame import COLUMNS, load_frame
 from igx.runs.registry import Registry

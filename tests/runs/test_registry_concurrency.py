@@ -8,8 +8,9 @@ from collections import Counter
 
 import pytest
 
+from igx.runs.heartbeats import Progress
 from igx.runs.records import Evaluation, NewRun, WorkerIdentity
-from igx.runs.registry import Progress, Registry
+from igx.runs.registry import Registry
 
 pytestmark = pytest.mark.timeout(120)
 

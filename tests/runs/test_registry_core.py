@@ -12,8 +12,9 @@ import pytest
 
 from igx.errors import IgxError, UnknownRun
 from igx.runs import registry as registry_module
+from igx.runs.heartbeats import Beat, Progress
 from igx.runs.records import Evaluation, NewRun, WorkerIdentity
-from igx.runs.registry import Beat, Progress, Registry
+from igx.runs.registry import Registry
 
 
 @pytest.fixture

@@ -12,8 +12,10 @@ from datetime import timedelta
 import pytest
 
 from igx.runs import liveness
+from igx.runs.heartbeats import Beat, Progress
+from igx.runs.liveness import LOST_AFTER_SECONDS
 from igx.runs.records import NewRun, WorkerIdentity
-from igx.runs.registry import LOST_AFTER_SECONDS, Beat, Progress, Registry
+from igx.runs.registry import Registry
 
 STALE = timedelta(seconds=LOST_AFTER_SECONDS + 1)
 
