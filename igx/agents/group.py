@@ -15,9 +15,11 @@ import torch
 
 from igx.agents import stacked
 from igx.agents.diagnostics import episode_metrics
-from igx.agents.group_rollout import GroupForward, collect_stacked, stack_rows
+from igx.agents.collection import stack_rows
+from igx.agents.group_rollout import GroupForward, collect_stacked
 from igx.agents.optimise import optimise_group
 from igx.agents.rollout import EnvStep, Rollout
+from igx.agents.sections import section
 from igx.agents.trainer import StreamBatch, StreamState, Trainer
 
 
@@ -25,17 +27,21 @@ def update_group(trainers: list[Trainer]) -> list[dict[str, float]]:
     """One update of every trainer of a group (a group of one included), each trainer's metrics:
     collect -> prepare (rewards, GAE) -> optimise, the streams learning in table order (ELF: the
     follower first, so that the explorer's gate reads the follower just updated)."""
-    streams = active_streams(trainers)
-    rollouts = collect_group(trainers, streams)
-    batches = [trainer.prepare(mine, collected) for trainer, mine, collected in zip(trainers, streams, rollouts)]
-    metrics: list[dict[str, float]] = [{} for _ in trainers]
-    for position in range(len(streams[0])):
-        column = [mine[position] for mine in batches]
-        learned = optimise_group(trainers, column)
-        for trainer, out, batch, values in zip(trainers, metrics, column, learned):
-            out.update(stream_metrics(trainer, batch, values))
-    for trainer, mine in zip(trainers, batches):
-        trainer.count_update(sum(batch.rollout.num_samples for batch in mine))
+    with section("update"):
+        streams = active_streams(trainers)
+        with section("collect"):
+            rollouts = collect_group(trainers, streams)
+        with section("advantages"):
+            batches = [trainer.prepare(mine, collected) for trainer, mine, collected in zip(trainers, streams, rollouts)]
+        metrics: list[dict[str, float]] = [{} for _ in trainers]
+        for position in range(len(streams[0])):
+            column = [mine[position] for mine in batches]
+            with section("optimise"):
+                learned = optimise_group(trainers, column)
+            for trainer, out, batch, values in zip(trainers, metrics, column, learned):
+                out.update(stream_metrics(trainer, batch, values))
+        for trainer, mine in zip(trainers, batches):
+            trainer.count_update(sum(batch.rollout.num_samples for batch in mine))
     return metrics
 
 
@@ -89,7 +95,12 @@ def drive_collections(collections: list, answer, envs: "GroupEnvs") -> list:
     pending = {index: next(collection) for index, collection in enumerate(collections)}
     while pending:
         forwards = {i: r for i, r in pending.items() if not isinstance(r, EnvStep)}
-        replies = answer(forwards) if forwards else envs.step(pending)
+        if forwards:
+            with section("forward"):
+                replies = answer(forwards)
+        else:
+            with section("env_step"):
+                replies = envs.step(pending)
         for index, reply in replies.items():
             try:
                 pending[index] = collections[index].send(reply)

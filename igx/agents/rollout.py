@@ -1,4 +1,10 @@
-"""Collecting a (T, N) rollout from a vectorised environment under a stream's data policy."""
+"""Collecting a (T, N) rollout from a vectorised environment under a stream's data policy.
+
+`collect_rollouts` is the one collection loop, for S seeds in lockstep (its step's bookkeeping:
+`igx.agents.collection`); it asks for the networks' outputs and the env steps, so that the same
+loop serves a group's feed-forward networks in one stacked pass (`igx.agents.group_rollout`) and a
+recurrent network one seed at a time, with its memory (`Collector.collection`).
+"""
 
 from __future__ import annotations
 
@@ -7,7 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from igx.agents.collection import (EpisodeTracker, memory_rows, reset_memory, seed_slice, stack_rows, stack_steps,
+                                   step_record, truncated_finals)
 from igx.agents.nets import ActorCritic
+from igx.agents.sections import section
 
 
 def to_tensors(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
@@ -76,18 +85,14 @@ def recurrent_state_values(network, rollout: Rollout) -> tuple[torch.Tensor, tor
     return current, torch.where(rollout.truncated, following, shifted)
 
 
-STEP_RECORDS = ("obs", "actions", "log_probs", "values", "next_values", "rewards", "terminated",
-                "truncated", "expert_log_prob", "controlled", "starts", "memory")
-
-
 @dataclass
 class Forward:
-    """What a collection asks for: the trainer's network named `network` (a `Stream.network`) on
-    `obs` (with its memory, if any).
+    """What a collection coroutine asks for: the trainer's network named `network` (a
+    `Stream.network`) on `obs` (N, ...) (with its memory, if any).
 
     The answer is (logits, values, auxiliary logits or None, memory after the step or None).
     Collections ask instead of calling the network so that a group's seeds can be answered
-    together, in one stacked pass (`igx.agents.group`).
+    together (`igx.agents.group`).
     """
 
     network: str
@@ -97,12 +102,98 @@ class Forward:
 
 @dataclass
 class EnvStep:
-    """What a collection asks for between its forwards: its env set stepped with `actions`
-    (answered with the env's (obs, reward, terminated, truncated, info)); a group's env sets can
-    then be stepped as one."""
+    """What a collection coroutine asks for between its forwards: its env set stepped with
+    `actions` (answered with the env's (obs, reward, terminated, truncated, info)); a group's env
+    sets can then be stepped as one."""
 
     env: object
     actions: np.ndarray
+
+
+@dataclass
+class ForwardAll:
+    """The collection loop's request: every seed's network `network` on its rows of `obs` (S, N, ...),
+    with its memory (S, N, M) or None; answered (logits (S, N, A), values (S, N), memory after or None)."""
+
+    network: str
+    obs: dict[str, torch.Tensor]
+    memory: torch.Tensor | None
+
+
+@dataclass
+class ForwardOne:
+    """The collection loop's request: seed `seed`'s network alone on (B, ...) rows (the final
+    observations of its truncated envs), with their memory (B, M) or None; answered with values (B,)."""
+
+    seed: int
+    network: str
+    obs: dict[str, torch.Tensor]
+    memory: torch.Tensor | None
+
+
+@dataclass
+class StepEnvs:
+    """The collection loop's request: every seed's env set stepped with its row of `actions` (S, N);
+    answered (obs, reward, terminated, truncated, info), all (S, N, ...)."""
+
+    actions: np.ndarray
+
+
+@torch.no_grad()
+def collect_rollouts(collectors: list["Collector"], network: str, generators: list[torch.Generator]):
+    """The one collection loop: each collector's rollout of `steps` steps of its env set under its
+    data policy, the S seeds in lockstep. A generator: it yields ForwardAll, ForwardOne and
+    StepEnvs requests, is sent their answers and returns the Rollouts. Two drivers answer it: a
+    group's stacked pass for feed-forward networks (`group_rollout.collect_stacked`) and a seed's
+    own coroutine, with its memory, for recurrent ones (`Collector.collection`, S = 1). Only
+    what draws randomness is per seed, in the order a seed draws alone: its action uniforms, then
+    its data policy's episode draws."""
+    policies = [c.policy for c in collectors]
+    act, peer = type(policies[0]).act_stacked, policies[0].peer_network
+    episodes, truncations, records = EpisodeTracker(collectors), [[] for _ in collectors], []
+    first_memory = [c.memory for c in collectors]
+    memory = torch.stack(first_memory) if first_memory[0] is not None else None  # fed with obs_t
+    obs, starts = stack_rows([c.obs for c in collectors]), torch.stack([c.starts for c in collectors])
+    with section("to_tensors"):
+        obs_t = to_tensors(obs)
+    logits, values, memory_after = yield ForwardAll(network, obs_t, memory)
+    for t in range(collectors[0].steps):
+        peer_logits = (yield ForwardAll(peer, obs_t, memory))[0] if peer is not None else None
+        with section("act"):
+            actions, controlled = act(policies, obs_t, logits, generators, peer_logits)
+        next_obs, reward, terminated, truncated, info = yield StepEnvs(actions.numpy())
+        done = terminated | truncated
+        with section("to_tensors"):
+            next_obs_t = to_tensors(next_obs)
+        next_memory = reset_memory(memory_after, done)
+        next_logits, next_values, next_memory_after = yield ForwardAll(network, next_obs_t, next_memory)
+        bootstrap = next_values.clone()  # V(s_{t+1}) of the same episode: where truncated, of its final obs
+        for seed, envs, final in truncated_finals(truncated, info["final_obs"]):
+            bootstrap[seed, envs] = yield ForwardOne(seed, network, final, memory_rows(memory_after, seed, envs))
+            truncations[seed].append((t, envs, final))
+        records.append(step_record(obs=obs_t, memory=memory, starts=starts, logits=logits, values=values,
+                                   actions=actions, controlled=controlled, next_values=bootstrap, reward=reward,
+                                   terminated=terminated, truncated=truncated))
+        with section("track_episodes"):
+            episodes.track(reward, done, info["success"])
+            for policy, ended, generator in zip(policies, done, generators):
+                policy.episodes_ended(ended, generator)
+        obs, obs_t, logits, values, starts = next_obs, next_obs_t, next_logits, next_values, torch.from_numpy(done)
+        memory, memory_after = next_memory, next_memory_after
+    leave_state(collectors, obs, starts, memory, episodes)
+    stacked = stack_steps(records)
+    return [build_rollout(seed_slice(stacked, seed), seed_slice(obs_t, seed), truncations[seed],
+                          episodes.finished[seed], first_memory[seed]) for seed in range(len(collectors))]
+
+
+def leave_state(collectors: list["Collector"], obs, starts, memory, episodes: EpisodeTracker) -> None:
+    """What a collection leaves in each Collector, as it would alone: the current observation,
+    whether it begins an episode, the memory fed with it, the running episode sums."""
+    episodes.write_back(collectors)
+    for seed, collector in enumerate(collectors):
+        collector.obs = {k: v[seed] for k, v in obs.items()}
+        collector.starts = starts[seed].clone()
+        collector.memory = memory[seed] if memory is not None else None
 
 
 class Collector:
@@ -121,59 +212,30 @@ class Collector:
 
     @torch.no_grad()
     def collection(self, network: str, generator: torch.Generator):
-        """The rollout as a coroutine: yields Forward and EnvStep requests, is sent their answers,
-        returns the Rollout (driven by `igx.agents.group.collect_group`)."""
-        records: dict[str, list] = {k: [] for k in STEP_RECORDS}
-        finished: dict[str, list] = {"returns": [], "lengths": [], "successes": []}
-        truncations = []
-        first_memory = self.memory
-        obs_t = to_tensors(self.obs)
-        logits, values, _, memory_after = yield Forward(network, obs_t, self.memory)
-        for t in range(self.steps):
-            peer_logits = None
-            if self.policy.peer_network is not None:  # recurrent: the trunk (and memory) is shared
-                peer_logits = (yield Forward(self.policy.peer_network, obs_t, self.memory))[0]
-            actions, controlled = self.policy.act(obs_t, logits, generator, peer_logits)
-            next_obs, reward, terminated, truncated, info = yield EnvStep(self.env, actions.numpy())
-            done = terminated | truncated
-            next_obs_t = to_tensors(next_obs)
-            next_memory = reset_memory(memory_after, done)
-            next_logits, next_values, _, next_memory_after = yield Forward(network, next_obs_t, next_memory)
-            bootstrap = next_values.clone()
-            if truncated.any():
-                envs = torch.from_numpy(np.flatnonzero(truncated))
-                final = {k: torch.from_numpy(np.ascontiguousarray(v[truncated])) for k, v in info["final_obs"].items()}
-                bootstrap[envs] = (yield Forward(network, final, select(memory_after, envs)))[1]
-                truncations.append((t, envs, final))
-            log_probs = torch.log_softmax(logits, dim=-1)  # once for the action taken and the expert's
-            step = {"obs": obs_t, "actions": actions, "log_probs": pick(log_probs, actions), "values": values,
-                    "next_values": bootstrap, "rewards": torch.from_numpy(reward.astype(np.float32)),
-                    "terminated": torch.from_numpy(terminated), "truncated": torch.from_numpy(truncated),
-                    "expert_log_prob": pick(log_probs, obs_t["expert"].long()), "controlled": controlled,
-                    "starts": self.starts, "memory": self.memory}
-            for key, value in step.items():
-                records[key].append(value)
-            self.track_episodes(reward, done, info, finished)
-            self.policy.episodes_ended(done, generator)
-            obs_t, logits, values, memory_after = next_obs_t, next_logits, next_values, next_memory_after
-            self.obs, self.memory, self.starts = next_obs, next_memory, torch.from_numpy(done)
-        return self.assemble(records, obs_t, truncations, finished, first_memory)
+        """This seed's rollout as a coroutine (`igx.agents.group.drive_collections` drives it): the
+        collection loop with S = 1, its requests asked without the seed axis as Forward and
+        EnvStep, so that each forward carries this seed's memory. Returns the Rollout."""
+        loop = collect_rollouts([self], network, [generator])
+        request = next(loop)
+        while True:
+            answer = yield from self.ask_alone(request)
+            try:
+                request = loop.send(answer)
+            except StopIteration as finished:
+                return finished.value[0]
 
-    def assemble(self, records, last_obs, truncations, finished, first_memory) -> Rollout:
-        stacked = {k: torch.stack(v) for k, v in records.items() if k not in ("obs", "memory")}
-        stacked["obs"] = {k: torch.stack([o[k] for o in records["obs"]]) for k in last_obs}
-        stacked["memory"] = torch.stack(records["memory"]) if first_memory is not None else None
-        return build_rollout(stacked, last_obs, truncations, finished, first_memory)
-
-    def track_episodes(self, reward, done, info, finished) -> None:
-        self.running_return += reward
-        self.running_length += 1
-        for i in np.flatnonzero(done):
-            finished["returns"].append(float(self.running_return[i]))
-            finished["lengths"].append(int(self.running_length[i]))
-            finished["successes"].append(bool(info["success"][i]))
-        self.running_return[done] = 0.0
-        self.running_length[done] = 0
+    def ask_alone(self, request):
+        """One request of the loop asked as this seed's coroutine request, its answer given the
+        seed axis back."""
+        if isinstance(request, StepEnvs):
+            obs, reward, terminated, truncated, info = yield EnvStep(self.env, request.actions[0])
+            return ({k: v[None] for k, v in obs.items()}, reward[None], terminated[None], truncated[None],
+                    {"final_obs": {k: v[None] for k, v in info["final_obs"].items()}, "success": info["success"][None]})
+        if isinstance(request, ForwardOne):
+            return (yield Forward(request.network, request.obs, request.memory))[1]
+        obs, memory = {k: v[0] for k, v in request.obs.items()}, request.memory
+        logits, values, _, memory_after = yield Forward(request.network, obs, memory[0] if memory is not None else None)
+        return logits[None], values[None], memory_after[None] if memory_after is not None else None
 
     def state_dict(self) -> dict:
         return {
@@ -207,19 +269,3 @@ def build_rollout(stacked: dict, last_obs, truncations, finished, first_memory=N
         episode_returns=finished["returns"], episode_lengths=finished["lengths"],
         episode_successes=finished["successes"],
     )
-
-
-def pick(log_probs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-    """log pi(a | s) from log-probabilities (N, A) and actions (N,), as sampling.log_prob."""
-    return log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
-
-
-def reset_memory(memory: torch.Tensor | None, done: np.ndarray) -> torch.Tensor | None:
-    """Memory for the next observation: zero where that observation begins a new episode."""
-    if memory is None:
-        return None
-    return memory * torch.from_numpy(~done).float().unsqueeze(1)
-
-
-def select(memory: torch.Tensor | None, rows: torch.Tensor) -> torch.Tensor | None:
-    return None if memory is None else memory[rows]
