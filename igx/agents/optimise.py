@@ -21,7 +21,9 @@ import torch
 
 from igx.agents import spec, stacked
 from igx.agents.batching import FlatBatches, flat, make_batches, minibatch_records
+from igx.agents.distinct import DistinctInputs
 from igx.agents.diagnostics import UpdateStats, weights_by_name
+from igx.agents.sections import section
 from igx.agents.settings import Settings
 from igx.agents.terms import LOSS_TERMS, MinibatchView, once
 from igx.agents.trainer import StreamBatch, Trainer
@@ -57,10 +59,13 @@ def optimise(learner: Learner, stream: spec.Stream, settings: Settings) -> list[
     steps = 0
     for _ in range(settings.epochs):
         for rows in learner.minibatches():
-            mb = learner.view(rows)
-            terms = {t.name: LOSS_TERMS[t.name](mb) for t in stream.losses}
-            weights = {t.name: WEIGHTS[t.weight](mb, settings.coefficients) for t in stream.losses if t.weight}
-            loss = weighted_loss(terms, coefficients, weights)  # (S,) for stacked seeds
+            with section("forward"):
+                mb = learner.view(rows)
+            with section("loss_terms"):
+                terms = {t.name: LOSS_TERMS[t.name](mb) for t in stream.losses}
+                weights = {t.name: WEIGHTS[t.weight](mb, settings.coefficients) for t in stream.losses if t.weight}
+            with section("weighted_loss"):
+                loss = weighted_loss(terms, coefficients, weights)  # (S,) for stacked seeds
             norms = learner.step(loss)
             for name, term_values in terms.items():
                 sums[name] = sums[name] + term_values.detach().mean(dim=-1)
@@ -85,6 +90,10 @@ class StackedLearner:
     """Every seed's feed-forward network as one stack: minibatch rows are flat indices
     s * samples + row into the (S, samples, ...) tensors, each seed's own sample."""
 
+    # the networks run once per distinct input of a minibatch (igx.agents.distinct); off only to
+    # measure what that buys (igx bench)
+    by_distinct_input = True
+
     def __init__(self, trainers: list[Trainer], column: list[StreamBatch]):
         settings = trainers[0].settings
         stream = column[0].state.stream
@@ -102,27 +111,40 @@ class StackedLearner:
         self.clip_eps, self.max_grad_norm = settings.clip_eps, settings.max_grad_norm
         self.batches = FlatBatches(rollouts[0].num_samples, settings.minibatch_size)
         self.offsets = (torch.arange(self.seeds) * rollouts[0].num_samples).unsqueeze(1)
+        self.distinct = DistinctInputs(self.networks[0], self.obs) if self.by_distinct_input else None
 
     def minibatches(self) -> Iterator[torch.Tensor]:
         for row_sets in zip(*[self.batches.index_sets(generator) for generator in self.generators]):
             yield (torch.stack(row_sets) + self.offsets).reshape(-1)
 
     def view(self, rows: torch.Tensor) -> MinibatchView:
-        picked = {key: stacked.select_rows(value, rows) for key, value in self.obs.items()}
+        compute = self.outputs_on(rows)
         with stacked.precision_context(self.precision):
-            logits, values, aux_logits = self.networks[0].stacked_outputs(self.params, picked)
+            logits, values, aux_logits = compute(self.networks[0], self.params)
         return MinibatchView(logits=logits.float(), values=values.float(),
                              aux_logits=aux_logits.float() if aux_logits is not None else None,
-                             clip_eps=self.clip_eps, peer=self.peer(picked, self.precision),
+                             clip_eps=self.clip_eps, peer=self.peer(compute, self.precision),
                              **{key: stacked.select_rows(value, rows) for key, value in self.records.items()})
+
+    def outputs_on(self, rows: torch.Tensor):
+        """How a network runs on the minibatch `rows`: once per distinct input of each seed
+        (`igx.agents.distinct`), or on every row where `by_distinct_input` is off."""
+        if self.distinct is not None:
+            distinct = self.distinct.of(rows)
+            return lambda network, params: distinct.outputs(network, params, self.obs)
+        picked = {key: stacked.select_rows(value, rows) for key, value in self.obs.items()}
+        return lambda network, params: network.stacked_outputs(params, picked)
 
     def step(self, loss: torch.Tensor) -> torch.Tensor:
         """Gradients of every seed's loss (seeds share no parameter, so one backward of the sum
         gives each its own), clipped per seed, then Adam; parameters no loss term reaches keep no
         gradient."""
-        grads = torch.autograd.grad(loss.sum(), list(self.params.values()), allow_unused=True)
-        norms = stacked.clip_grad_norms([g for g in grads if g is not None], self.max_grad_norm)
-        self.adam.step(list(grads))
+        with section("backward"):
+            grads = torch.autograd.grad(loss.sum(), list(self.params.values()), allow_unused=True)
+        with section("clip_grad_norm"):
+            norms = stacked.clip_grad_norms([g for g in grads if g is not None], self.max_grad_norm)
+        with section("adam_step"):
+            self.adam.step(list(grads))
         return norms
 
     def loss_sum(self) -> torch.Tensor:
@@ -135,18 +157,19 @@ class StackedLearner:
 
 def stacked_peer(trainers: list[Trainer], peer_name: str | None):
     """A maker of lazily evaluated, cached, gradient-free peer outputs (logits, values) on a
-    minibatch, from the peers' parameters as they are now (ELF: the follower just updated)."""
+    minibatch, from the peers' parameters as they are now (ELF: the follower just updated);
+    `compute` runs a network on the minibatch's rows as the learner does."""
     if peer_name is None:
-        return lambda picked, precision: None
+        return lambda compute, precision: None
     peers = [trainer.networks[peer_name] for trainer in trainers]
     params = stacked.stack_parameters(peers, trainable=False)
 
-    def outputs(picked, precision):
+    def outputs(compute, precision):
         with torch.no_grad(), stacked.precision_context(precision):
-            logits, values, _ = peers[0].stacked_outputs(params, picked)
+            logits, values, _ = compute(peers[0], params)
         return logits.float(), values.float()
 
-    return lambda picked, precision: once(lambda: outputs(picked, precision))
+    return lambda compute, precision: once(lambda: outputs(compute, precision))
 
 
 class NetworkLearner:
@@ -189,9 +212,12 @@ class NetworkLearner:
 
     def step(self, loss: torch.Tensor) -> torch.Tensor:
         self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        norm = torch.nn.utils.clip_grad_norm_(self.network.parameters(), self.max_grad_norm)
-        self.optimizer.step()
+        with section("backward"):
+            loss.backward()
+        with section("clip_grad_norm"):
+            norm = torch.nn.utils.clip_grad_norm_(self.network.parameters(), self.max_grad_norm)
+        with section("adam_step"):
+            self.optimizer.step()
         return norm
 
     def loss_sum(self) -> torch.Tensor:

@@ -81,10 +81,7 @@ def apply(module: nn.Module, params: Params, prefix: str, x: torch.Tensor) -> to
             x = apply(layer, params, f"{prefix}{index}.", x)
         return x
     if isinstance(module, nn.Linear):
-        weight, bias = params[f"{prefix}weight"], params[f"{prefix}bias"]  # weight stacked as (S, in, out)
-        if weight.shape[-1] == 1:  # one output column (the value head): see single_column
-            return single_column(x, weight, bias)
-        return torch.baddbmm(bias.unsqueeze(1), x, weight)
+        return linear(x, params[f"{prefix}weight"], params[f"{prefix}bias"])  # weight stacked as (S, in, out)
     if isinstance(module, nn.ReLU):
         return torch.relu(x)
     if isinstance(module, nn.Tanh):
@@ -92,25 +89,49 @@ def apply(module: nn.Module, params: Params, prefix: str, x: torch.Tensor) -> to
     raise TypeError(f"no stacked form for {type(module).__name__}")
 
 
-def single_column(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-    """A layer with one output as a two-column product, the second column zero.
+# PyTorch's CPU products take oneDNN's bf16 kernel only where batch * rows * in * out exceeds
+# 16 ** 3 (ATen's mkldnn `checksize`), another kernel below: one that rounds differently.
+BF16_KERNEL_MIN_SIZE = 16 ** 3
 
-    Batched products with a single output column can take another CPU kernel for a stack of one
-    seed than for several, so a seed's value head would round differently alone and in a group;
-    with two columns every stack size takes the same kernel, seed by seed
-    (tests/agents/test_together.py::test_a_seed_alone_and_in_a_group_of_ten_train_identically).
+
+def kernel_width(x: torch.Tensor, weight: torch.Tensor) -> int:
+    """The output columns a stacked product computes so that its kernel, hence a seed's rounding,
+    is the same for every stack size, the stack of one included (a seed alone and in a group:
+    tests/agents/test_together.py).
+
+    fp32: one output column (the value head) takes another kernel for a stack of one than for
+    several, so it is computed as two. bf16: a seed's own rows * in * out must exceed the size at
+    which PyTorch switches to oneDNN's kernel, so that a stack of one is over it as any larger
+    stack is (a value head on 4 rows, 4 * 256 * 2, is not). The extra columns are zero weights,
+    computed and dropped.
     """
-    wide = torch.cat([weight, torch.zeros_like(weight)], dim=-1)
-    wide_bias = torch.cat([bias, torch.zeros_like(bias)], dim=-1)
-    return torch.baddbmm(wide_bias.unsqueeze(1), x, wide)[..., :1]
+    rows, inputs, out = x.shape[1], weight.shape[1], weight.shape[2]
+    width = out if out > 1 else 2
+    if x.dtype == torch.bfloat16 or torch.is_autocast_enabled("cpu"):
+        width = max(width, BF16_KERNEL_MIN_SIZE // max(rows * inputs, 1) + 1)
+    return width
+
+
+def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """A stacked Linear layer, x (S, B, in) @ weight (S, in, out) + bias, computed on
+    `kernel_width` columns."""
+    out, width = weight.shape[-1], kernel_width(x, weight)
+    if width == out:
+        return torch.baddbmm(bias.unsqueeze(1), x, weight)
+    wide = torch.cat([weight, weight.new_zeros(*weight.shape[:-1], width - out)], dim=-1)
+    wide_bias = torch.cat([bias, bias.new_zeros(*bias.shape[:-1], width - out)], dim=-1)
+    return torch.baddbmm(wide_bias.unsqueeze(1), x, wide)[..., :out]
 
 
 def clip_grad_norms(grads: list[torch.Tensor], max_norm: float) -> torch.Tensor:
     """clip_grad_norm_ per seed: each seed's gradients scaled by min(1, max_norm / (its norm + 1e-6))."""
     count = grads[0].shape[0]
-    # (S, tensors), reduced along its contiguous last axis: a seed's sum runs in the same order
-    # whatever the stack size (a reduction across rows would not)
-    per_tensor = torch.stack([torch.linalg.vector_norm(g.reshape(count, -1), dim=1) for g in grads], dim=1)
+    # (S, tensors), each seed's gradient reduced as one contiguous row: its sum runs in the same
+    # order whatever the stack size (a reduction across rows would not) and whatever the layout
+    # autograd left it in (a strided row, e.g. the value head's column of `linear`,
+    # reduces in another order than a contiguous one)
+    per_tensor = torch.stack([torch.linalg.vector_norm(g.contiguous().reshape(count, -1), dim=1) for g in grads],
+                             dim=1)
     norms = torch.linalg.vector_norm(per_tensor, dim=1)  # as clip_grad_norm_: the norm of the norms
     scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
     for g in grads:

@@ -1,19 +1,20 @@
-"""Where the wall time goes, measured from outside: timed wrappers around methods of live objects.
+"""Where the wall time goes: igx's own timing sections, and timed wrappers around SB3's methods.
 
-The trainer is not edited. Inside the measuring child only, methods of the trainer's instances
-(collector, env, networks, optimisers) and a few library entry points (``Tensor.backward``,
-``clip_grad_norm_``, igx's loss-term table) are replaced by wrappers that add their wall time to
-a nested section path such as ``update/collect/env_step``. A section's time includes its
-children's; ``other`` is what no wrapped call covers (Python glue, indexing, bookkeeping).
+igx's update path marks its seams itself (`igx.agents.sections`: ``update/collect/env_step``,
+``update/optimise/backward`` ...); the bench only installs a recorder for its timed windows, so
+every call is booked wherever it is made from. SB3 is not igx's to edit: inside SB3's measuring
+child its methods (and torch's backward and gradient clipping, which it calls) are replaced by
+wrappers that add their wall time to the same kind of nested section path. A section's time
+includes its children's; ``other`` is what no section covers (Python glue, indexing, bookkeeping).
 """
 
 from __future__ import annotations
 
 import contextlib
 import time
-from collections import defaultdict
 from typing import Callable, Iterator
 
+from igx.agents.sections import Recorder
 from igx.bench.timing import timed_run
 
 # Section paths summed into each top-level share (a leading "-" subtracts a path: a parent's time
@@ -35,28 +36,31 @@ SB3_SHARES = {
 }
 
 
-class SectionTimer:
-    """Inclusive wall time and call count per nested section path."""
+class SectionTimer(Recorder):
+    """A section recorder that can also time other code's methods by wrapping them (SB3's)."""
 
     def __init__(self):
-        self.seconds: dict[str, float] = defaultdict(float)
-        self.calls: dict[str, int] = defaultdict(int)
-        self.stack: list[str] = []
+        super().__init__()
         self.restore: list[Callable[[], None]] = []
 
     def wrap(self, function: Callable, name: str) -> Callable:
         def timed(*args, **kwargs):
-            self.stack.append(name)
-            path = "/".join(self.stack)
-            start = time.perf_counter()
-            try:
+            with self.booking(name):
                 return function(*args, **kwargs)
-            finally:
-                self.seconds[path] += time.perf_counter() - start
-                self.calls[path] += 1
-                self.stack.pop()
 
         return timed
+
+    @contextlib.contextmanager
+    def booking(self, name: str) -> Iterator[None]:
+        self.path.append(name)
+        key = "/".join(self.path)
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[key] += time.perf_counter() - start
+            self.calls[key] += 1
+            self.path.pop()
 
     def patch(self, owner, attribute: str, name: str) -> None:
         """Time `owner.attribute` under `name` until `undo()`; an instance keeps its own override."""
@@ -71,10 +75,6 @@ class SectionTimer:
         originals = dict(table)
         table.update({key: self.wrap(fn, name) for key, fn in originals.items()})
         self.restore.append(lambda: table.update(originals))
-
-    def clear(self) -> None:
-        self.seconds.clear()
-        self.calls.clear()
 
     def undo(self) -> None:
         while self.restore:
@@ -97,50 +97,24 @@ class SectionTimer:
 
 @contextlib.contextmanager
 def library_sections(timer: SectionTimer) -> Iterator[None]:
-    """Time backward passes and gradient clipping wherever they are called from."""
+    """Time backward passes and gradient clipping wherever SB3 calls them."""
     import torch
 
-    from igx.agents import stacked
-
     timer.patch(torch.Tensor, "backward", "backward")
-    timer.patch(torch.autograd, "grad", "backward")  # the stacked path's backward
     timer.patch(torch.nn.utils, "clip_grad_norm_", "clip_grad_norm")
-    timer.patch(stacked, "clip_grad_norms", "clip_grad_norm")
     try:
         yield
     finally:
         timer.undo()
 
 
-def instrument_igx(timer: SectionTimer, trainers: list) -> None:
-    """Wrap the update pieces of trainers stepped together (one: a lone run): the group functions,
-    the trainers' instances, and the loss-term table of this process."""
-    from igx.agents import group, group_rollout, optimise, rollout, stacked, terms, weights
+@contextlib.contextmanager
+def igx_sections(timer: SectionTimer) -> Iterator[None]:
+    """Book igx's own timing sections into `timer` while the block runs."""
+    from igx.agents import sections
 
-    timer.patch(group, "update_group", "update")
-    timer.patch(optimise, "optimise", "optimise")  # one loop for both kinds of learner
-    timer.patch(group, "collect_group", "collect")
-    timer.patch(group.GroupAnswer, "__call__", "forward")  # recurrent networks, seed by seed
-    timer.patch(group.GroupAnswer, "all", "forward")  # feed-forward: every seed in one pass
-    timer.patch(group.GroupAnswer, "one", "forward")
-    timer.patch(group.GroupEnvs, "step", "env_step")  # a group's env sets, joined or one by one
-    timer.patch(group.GroupEnvs, "step_stacked", "env_step")
-    timer.patch(group_rollout.GroupEpisodes, "track", "track_episodes")
-    for policy_type in {type(state.collector.policy) for trainer in trainers for state in trainer.streams}:
-        timer.patch(policy_type, "act_stacked", "act")
-    timer.patch(stacked.StackedAdam, "step", "adam_step")
-    timer.patch(rollout, "pick", "log_prob")
-    timer.patch(rollout, "to_tensors", "to_tensors")
-    timer.patch(optimise, "weighted_loss", "weighted_loss")
-    timer.patch_table(terms.LOSS_TERMS, "loss_terms")
-    timer.patch_table(weights.WEIGHTS, "loss_weights")
-    for trainer in trainers:
-        timer.patch(trainer, "advantages", "advantages")
-        for network in trainer.networks.values():
-            timer.patch(network, "forward", "forward")
-            timer.patch(network, "outputs", "forward")
-        for state in trainer.streams:
-            timer.patch(state.collector, "track_episodes", "track_episodes")  # recurrent networks
+    with sections.recording(timer):
+        yield
 
 
 def instrument_sb3(timer: SectionTimer, model) -> None:
@@ -157,14 +131,14 @@ def instrument_sb3(timer: SectionTimer, model) -> None:
 
 
 def profiled_windows(timer: SectionTimer, step: Callable[[], object], seconds: float, repeats: int,
-                     layout: dict[str, tuple[str, ...]]) -> dict:
+                     layout: dict[str, tuple[str, ...]], booking=library_sections) -> dict:
     """The report of the median window (by wall time per update) of `repeats` timed windows.
 
     The median window is reported whole, rather than a median per section, so that its shares
     still add up to its wall time.
     """
     reports = []
-    with library_sections(timer):
+    with booking(timer):
         for _ in range(repeats):
             timer.clear()
             updates, wall, _ = timed_run(step, seconds)

@@ -48,6 +48,12 @@ def igx_evaluation(**params) -> dict:
     return measure_evaluation(**params)
 
 
+def igx_trained_group(**params) -> dict:
+    from igx.bench.trained import measure_trained_group
+
+    return measure_trained_group(**params)
+
+
 def sb3_training(**params) -> dict:
     from igx.bench.sb3_baseline import measure_sb3_training
 
@@ -80,6 +86,7 @@ MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "igx_training": igx_training,
     "igx_profile": igx_profile,
     "igx_evaluation": igx_evaluation,
+    "igx_trained_group": igx_trained_group,
     "sb3_training": sb3_training,
     "sb3_profile": sb3_profile,
 }

@@ -124,6 +124,29 @@ def projection_section(summary: dict) -> list[str]:
     return lines
 
 
+def trained_section(summary: dict) -> list[str]:
+    """The group's speed on trained policies' rollouts, the distinct-input pass's A/B, the slice."""
+    trained = summary.get("trained_policies") or {}
+    if not trained:
+        return []
+    lines = ["", "PPO group on rollouts of policies trained this far (one run trained in this invocation)",
+             f"  {'map':<14} {'frames':>9} {'distinct/mb':>11} {'distinct fps':>13} {'every-row fps':>14} "
+             f"{'A/B':>6} {'eval s':>7}"]
+    for env_id, entry in trained.items():
+        for p in entry["points"]:
+            lines.append(f"  {env_id:<14} {p['frames']:>9,} {p['distinct_inputs_per_minibatch']:>7.1f}/{p['minibatch_size']:<3} "
+                         f"{p['distinct_inputs_fps']:>13,.0f} {p['every_row_fps']:>14,.0f} "
+                         f"{p['distinct_inputs_speedup']:>5.2f}x {p['evaluation_s']:>7.2f}")
+        average = entry["run_average_fps"]
+        lines.append(f"  {env_id:<14} over a run: {average['distinct_inputs']:,.0f} frames/s "
+                     f"({average['every_row']:,.0f} without the distinct-input pass), {entry['seeds']} seeds")
+    cut = summary.get("slice_projection") or {}
+    if cut:
+        lines.append(f"  projected `{cut['command']}`: {cut['projected_wall_s'] / 60:.1f} min "
+                     f"({cut['training_s'] / 60:.1f} training + {cut['evaluation_s'] / 60:.1f} evaluation, one worker)")
+    return lines
+
+
 def footer(summary: dict) -> list[str]:
     versions, threads = summary["versions"], summary["threads"]
     return [
@@ -149,7 +172,8 @@ def render(summary: dict) -> str:
              *shares_section(shares),
              *breakdown_section(shares["ppo_igx"], "Inside one igx PPO update", "update/collect/env_step"),
              *breakdown_section(shares["ppo_sb3"], "Inside one SB3 PPO iteration", "collect/env_step"),
-             *memory_section(summary["peak_rss_mb"], summary["measurement_wall_s"]), *projection_section(summary), *footer(summary)]
+             *memory_section(summary["peak_rss_mb"], summary["measurement_wall_s"]), *projection_section(summary), *trained_section(summary),
+             *footer(summary)]
     return "\n".join(lines) + "\n"
 
 

@@ -19,6 +19,10 @@ GROUP_SEEDS = 10  # a Figure-2 group: the paper's 10 seeds, trained together by 
 QUICK = {"repeats": 3, "seconds": 0.5, "burn_in": 0}
 FULL = {"repeats": 5, "seconds": 2.0, "burn_in": 32}  # burn-in: see igx.bench.training
 ENV_NS = (16, 256)
+# The group's update speed measured on policies trained this far (igx.bench.trained), on the maps
+# whose policies see the most and the fewest distinct views; --quick: a few updates, to run the path.
+TRAINED_ENVS = ("late_explore", "open")
+TRAINED_FRAMES = {True: [2**13], False: [2**18, 2**20]}
 
 
 @dataclass(frozen=True)
@@ -97,6 +101,7 @@ def plan(options: BenchOptions) -> list[Measurement]:
         Measurement("profile/ppo/igx_grouped", "igx_profile", {"algo": "ppo", "seeds": GROUP_SEEDS, **window},
                     f"time shares, PPO, igx, {GROUP_SEEDS} seeds together (a worker's default batch)"),
         Measurement("evaluation", "igx_evaluation", {"repeats": options.repeats}, "one evaluation (512 episodes)"),
+        *trained_groups(options),
     ]
     if options.bf16:
         measurements += [
@@ -107,6 +112,17 @@ def plan(options: BenchOptions) -> list[Measurement]:
     measurements += [training(f"algo/{algo}", algo, 1, options, f"{algo}, igx, one run (projection)")
                      for algo in projection_algorithms(options)]
     return measurements
+
+
+def trained_groups(options: BenchOptions) -> list[Measurement]:
+    points = TRAINED_FRAMES[options.quick]
+    seeds = 2 if options.quick else GROUP_SEEDS
+    return [Measurement(f"trained/{env_id}", "igx_trained_group",
+                        {"algo": "ppo", "env_id": env_id, "seeds": seeds, "frames_points": points,
+                         "seconds": options.seconds, "repeats": options.repeats},
+                        f"PPO, igx, {seeds} seeds together on {env_id}, policies trained to "
+                        f"{', '.join(str(p) for p in points)} frames (with and without the distinct-input pass)")
+            for env_id in TRAINED_ENVS]
 
 
 def child_environment() -> dict[str, str]:
@@ -138,7 +154,9 @@ def run_all(options: BenchOptions, progress: Callable[[str], None] = lambda _: N
     measurements = plan(options)
     for index, measurement in enumerate(measurements, start=1):
         progress(f"[{index}/{len(measurements)}] {measurement.title}")
-        results[measurement.label] = run_child(measurement, options.core)
+        # a trained group first trains one run to 2^20 frames: minutes, more on a slow core
+        timeout = 3600.0 if measurement.kind == "igx_trained_group" else 900.0
+        results[measurement.label] = run_child(measurement, options.core, timeout=timeout)
     return results
 
 

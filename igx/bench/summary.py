@@ -110,13 +110,57 @@ def measured_algorithm_speeds(results: dict[str, dict]) -> dict[str, float]:
     return speeds
 
 
-def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int) -> dict:
+def trained_summary(results: dict[str, dict]) -> dict:
+    """Per map: the group's frames/s at each training point with and without the distinct-input
+    pass, its distinct inputs per minibatch, and the frames/s averaged over a run."""
+    from igx.agents.config import TRAINING_DEFAULTS
+    from igx.bench.trained import MODES, evaluation_seconds, run_average
+
+    frames = int(TRAINING_DEFAULTS["frames"])
+    summary = {}
+    for label, result in results.items():
+        if not label.startswith("trained/"):
+            continue
+        points = [{"frames": p["frames"], "distinct_inputs_per_minibatch": p["distinct_inputs_per_minibatch"],
+                   "minibatch_size": p["minibatch_size"], **{f"{mode}_fps": p[mode]["median"] for mode in MODES},
+                   "distinct_inputs_speedup": finite_ratio(p["distinct_inputs"]["median"], p["every_row"]["median"]),
+                   "evaluation_s": min(p["evaluation_s"]), "evaluation_episode_length": p["evaluation_episode_length"]}
+                  for p in result["points"]]
+        summary[result["env_id"]] = {
+            "seeds": result["seeds"], "points": points, "training_one_run_s": result["training_one_run_s"],
+            "run_average_fps": {mode: run_average(result["points"], frames, mode) for mode in MODES},
+            "run_average_evaluation_s": evaluation_seconds(result["points"], frames),
+        }
+    return summary
+
+
+def slice_projection(trained: dict) -> dict:
+    """The projected wall time of one real slice, `igx run --algo ppo --env late_explore --seeds 10`
+    (one worker trains the group: training at the run-average speed, then every evaluation of
+    every seed at the trained policies' run-average cost), to check against a measured run."""
+    from igx.agents.config import TRAINING_DEFAULTS
+
+    if "late_explore" not in trained:
+        return {}
+    late = trained["late_explore"]
+    frames, seeds = int(TRAINING_DEFAULTS["frames"]), late["seeds"]
+    training_s = seeds * frames / late["run_average_fps"]["distinct_inputs"]
+    evaluation_s = seeds * projection.evaluations_per_run(projection.figure2_config("ppo")) * \
+        late["run_average_evaluation_s"]
+    return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds}", "training_s": training_s,
+            "evaluation_s": evaluation_s, "projected_wall_s": training_s + evaluation_s}
+
+
+def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, trained: dict) -> dict:
     from igx.agents.spec import figure2_ids
 
     speeds = projection.algorithm_speeds(measured_algorithm_speeds(results), figure2_ids())
     one_run = fps(results["ppo/igx"])
+    grouped = fps(results["ppo/igx_grouped"])
+    if trained:  # the group's speed over a whole run, from trained policies' rollouts
+        grouped = sum(t["run_average_fps"]["distinct_inputs"] for t in trained.values()) / len(trained)
     modes = {"fp32, one run a worker": 1.0,
-             f"fp32, --batch-seeds {GROUP_SEEDS}": finite_ratio(fps(results["ppo/igx_grouped"]), one_run)}
+             f"fp32, --batch-seeds {GROUP_SEEDS}": finite_ratio(grouped, one_run)}
     if "ppo/igx_grouped_bf16" in results:
         modes["bf16, one run a worker"] = finite_ratio(fps(results["ppo/igx_bf16"]), one_run)
         modes[f"bf16, --batch-seeds {GROUP_SEEDS}"] = finite_ratio(fps(results["ppo/igx_grouped_bf16"]), one_run)
@@ -170,6 +214,7 @@ def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
 
 def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
     evaluation = evaluation_summary(results["evaluation"])
+    trained = trained_summary(results)
     return {
         **training_comparisons(results),
         **bf16_comparisons(results),
@@ -178,7 +223,9 @@ def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
         "peak_rss_mb": {label: r["process"]["peak_rss_mb"] for label, r in results.items()},
         "measurement_wall_s": {label: r["process"]["wall_s"] for label, r in results.items()},
         "evaluation": evaluation,
-        **projection_summary(results, evaluation, jobs=len(usable_cores())),
+        "trained_policies": trained,
+        "slice_projection": slice_projection(trained),
+        **projection_summary(results, evaluation, jobs=len(usable_cores()), trained=trained),
         "precision": precision_summary(options),
         "versions": versions(),
         "threads": threads(options, results),

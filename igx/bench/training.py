@@ -19,7 +19,7 @@ import copy
 
 import torch
 
-from igx.bench.instrument import IGX_SHARES, SectionTimer, instrument_igx, profiled_windows
+from igx.bench.instrument import IGX_SHARES, SectionTimer, igx_sections, profiled_windows
 from igx.bench.timing import run_steps, timed_calls, timed_windows
 
 BENCH_ENV = "late_explore"
@@ -71,15 +71,14 @@ def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, bu
 
 def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int, precision: str = "fp32",
                          seeds: int = 1) -> dict:
-    """Time shares of the updates of one run (or of `seeds` trained together, as a worker's batch),
-    and ms per update of every instrumented section."""
+    """Time shares of the updates of one run (or of `seeds` trained together, as a worker's group),
+    and ms per update of every timing section (`igx.agents.sections`)."""
     trainers = build_trainers(algo, seeds, precision)
     step = lambda: lockstep_update(trainers)  # noqa: E731
     run_steps(step, max(burn_in, 1))  # untimed: burn-in, or at least a warm-up
     timer = SectionTimer()
-    instrument_igx(timer, trainers)
     return {"algo": algo, "seeds": seeds, "precision": precision,
-            **profiled_windows(timer, step, seconds, repeats, IGX_SHARES)}
+            **profiled_windows(timer, step, seconds, repeats, IGX_SHARES, booking=igx_sections)}
 
 
 def never_ending_copy(network):

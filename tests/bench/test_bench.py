@@ -13,7 +13,8 @@ import torch
 from clitools import igx, igx_json
 
 TOP_LEVEL_KEYS = ("ppo", "ppo_grouped_10", "elf", "env_steps", "time_shares", "peak_rss_mb", "evaluation",
-                  "algorithms_fps", "projection_hours", "projection", "precision", "versions", "threads")
+                  "algorithms_fps", "projection_hours", "projection", "precision", "versions", "threads",
+                  "trained_policies", "slice_projection")
 FIGURES = {
     "ppo": ("igx_fps", "sb3_fps", "ratio_vs_sb3", "igx_fps_cpu_time", "sb3_fps_cpu_time", "ratio_vs_sb3_cpu_time"),
     "ppo_grouped_10": ("igx_fps", "igx_fps_per_seed", "sb3_fps", "ratio_vs_sb3", "ratio_vs_igx_one_run"),
@@ -174,3 +175,32 @@ def test_vizdoom_bench_reports_env_and_elf_figures():
     assert len(doom["elf_workers_fps_each"]) == doom["elf_workers"] >= 1
     assert all(positive_finite(f) for f in doom["elf_workers_fps_each"])
     assert doom["elf_workers_fps_total"] == pytest.approx(sum(doom["elf_workers_fps_each"]))
+
+
+def test_a_runs_average_speed_integrates_seconds_per_frame_between_the_points():
+    from igx.bench.trained import evaluation_seconds, mean_over_run, run_average
+
+    def point(frames, fps, evaluation):
+        return {"frames": frames, "distinct_inputs": {"median": fps}, "every_row": {"median": fps / 2},
+                "evaluation_s": [evaluation]}
+
+    points = [point(0, 1000.0, 1.0), point(100, 500.0, 3.0)]
+    # 1 ms per frame rising linearly to 2 ms: 1.5 ms on average, 666.7 frames/s (not the 750 of the fps' mean)
+    assert run_average(points, 100) == pytest.approx(2000.0 / 3)
+    assert run_average(points, 100, "every_row") == pytest.approx(1000.0 / 3)
+    assert evaluation_seconds(points, 100) == pytest.approx(2.0)
+    # past the last point the last value holds; before the first, the first
+    assert mean_over_run([(0, 1.0), (50, 3.0)], 100) == pytest.approx((50 * 2.0 + 50 * 3.0) / 100)
+    assert mean_over_run([(50, 4.0)], 100) == pytest.approx(4.0)
+
+
+def test_the_trained_group_is_measured_at_each_point_with_and_without_the_distinct_pass():
+    from igx.bench.trained import measure_trained_group
+
+    result = measure_trained_group("ppo", "late_explore", seeds=2, frames_points=[4096], seconds=0.05, repeats=1)
+    assert [p["frames"] for p in result["points"]] == [0, 4096]
+    for p in result["points"]:
+        assert positive_finite(p["distinct_inputs"]["median"]) and positive_finite(p["every_row"]["median"])
+        assert 1 <= p["distinct_inputs_per_minibatch"] < p["minibatch_size"]  # a rollout repeats its views
+        assert positive_finite(min(p["evaluation_s"]))
+    assert result["training_one_run_s"] > 0

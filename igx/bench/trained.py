@@ -1,0 +1,114 @@
+"""Update speed over a run: a group's updates on rollouts of policies trained to several points.
+
+A fresh network's rollouts repeat few observations (it wanders near the start), so measuring the
+first updates of fresh networks would overstate what computing each distinct input once
+(`igx.agents.distinct`) buys over a whole run, whose later policies see more of the map. Here one
+run of `algo` trains from scratch to each point of `frames_points` (the bench trains it itself,
+in the same invocation); at each point a group of `seeds` trainers takes the trained networks and
+Adam state (each keeping its own environments and generators) and its updates are timed, with
+the distinct-input pass and without it (the lever's A/B on the same rollouts' policies), beside
+the distinct inputs a minibatch holds and the cost of one evaluation of the trained policy.
+`run_average` turns the points into the frames/s a run sees on average (the projection's).
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from igx.bench.timing import timed_calls, timed_windows
+from igx.bench.training import build_trainers, lockstep_update
+
+MODES = {"distinct_inputs": True, "every_row": False}
+
+
+def adopt(group: list, trained) -> None:
+    """Every trainer of `group` continues from `trained`'s networks, optimisers and frame count."""
+    for trainer in group:
+        for name, network in trainer.networks.items():
+            network.load_state_dict(trained.networks[name].state_dict())
+        for mine, theirs in zip(trainer.streams, trained.streams):
+            mine.optimizer.load_state_dict(theirs.optimizer.state_dict())
+        trainer.frames, trainer.updates = trained.frames, trained.updates
+
+
+def distinct_per_minibatch(group: list, samples: int = 8) -> float:
+    """Mean distinct inputs per seed in minibatches of the group's next rollouts (the count the
+    distinct-input pass computes on), drawn as the learner draws them."""
+    from igx.agents.distinct import DistinctInputs
+    from igx.agents.group import active_streams, collect_group
+
+    streams = active_streams(group)
+    rollouts = collect_group(group, streams)
+    first = [mine[0] for mine in rollouts]
+    network = group[0].networks[streams[0][0].stream.network]
+    obs = {k: torch.stack([r.obs[k].reshape(-1, *r.obs[k].shape[2:]) for r in first]) for k in first[0].obs}
+    count, size = first[0].num_samples, group[0].settings.minibatch_size
+    inputs = DistinctInputs(network, obs)
+    generator = torch.Generator().manual_seed(0)
+    totals = []
+    for _ in range(samples):
+        rows = torch.cat([torch.randperm(count, generator=generator)[:size] + s * count for s in range(len(group))])
+        totals.append(inputs.of(rows).count / len(group))
+    return sum(totals) / len(totals)
+
+
+def measure_point(trained, algo: str, env_id: str, seeds: int, seconds: float, repeats: int,
+                  precision: str) -> dict:
+    from igx.agents.optimise import StackedLearner
+
+    group = build_trainers(algo, seeds, precision, env_id)
+    adopt(group, trained)
+    point = {"frames": trained.frames, "distinct_inputs_per_minibatch": distinct_per_minibatch(group),
+             "minibatch_size": group[0].settings.minibatch_size}
+    try:
+        for mode, on in MODES.items():
+            StackedLearner.by_distinct_input = on
+            point[mode] = timed_windows(lambda: lockstep_update(group), seconds, repeats)
+    finally:
+        StackedLearner.by_distinct_input = True
+    point["evaluation_s"] = timed_calls(trained.evaluate, 1)
+    point["evaluation_episode_length"] = trained.evaluate().episode_length_mean
+    return point
+
+
+def measure_trained_group(algo: str, env_id: str, seeds: int, frames_points: list[int], seconds: float,
+                          repeats: int, precision: str = "fp32") -> dict:
+    """Frames/s of a `seeds`-seed group at frame 0 and at each of `frames_points` of one run's
+    training (with and without the distinct-input pass), and the training it took to get there."""
+    trained = build_trainers(algo, 1, precision, env_id)[0]
+    points, training_s = [], 0.0
+    for target in (0, *frames_points):
+        start = time.perf_counter()
+        while trained.frames < target:
+            lockstep_update([trained])
+        training_s += time.perf_counter() - start
+        points.append(measure_point(trained, algo, env_id, seeds, seconds, repeats, precision))
+    return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "points": points,
+            "training_one_run_s": training_s}
+
+
+def run_average(points: list[dict], frames: int, mode: str = "distinct_inputs") -> float:
+    """The frames/s over a run of `frames` frames: seconds per frame interpolated linearly between
+    the measured points (held flat past the last), averaged over the run."""
+    return 1.0 / mean_over_run([(p["frames"], 1.0 / p[mode]["median"]) for p in points], frames)
+
+
+def evaluation_seconds(points: list[dict], frames: int) -> float:
+    """One evaluation's seconds averaged over a run, from the trained policies' measured costs."""
+    return mean_over_run([(p["frames"], min(p["evaluation_s"])) for p in points], frames)
+
+
+def mean_over_run(values: list[tuple[int, float]], frames: int) -> float:
+    """The mean over [0, frames] of a quantity measured at (frame, value) points, linear between
+    them and flat outside them."""
+    known = sorted(values)
+    known = [(0, known[0][1])] * (known[0][0] > 0) + known + [(frames, known[-1][1])] * (known[-1][0] < frames)
+    area = 0.0
+    for (f0, v0), (f1, v1) in zip(known, known[1:]):
+        lo, hi = max(f0, 0), min(f1, frames)
+        if hi > lo:
+            at = lambda f: v0 + (v1 - v0) * (f - f0) / (f1 - f0)  # noqa: E731
+            area += (hi - lo) * (at(lo) + at(hi)) / 2
+    return area / frames
