@@ -11,11 +11,13 @@ from igx.cli.bench import bench_command
 from igx.cli.catalog import algos_command, envs_app
 from igx.cli.compare import compare_command
 from igx.cli.export import export_app, import_command
-from igx.cli.listing import info_command, ls_command, show_command
+from igx.cli.info import info_command
+from igx.cli.listing import ls_command
 from igx.cli.logs import logs_command
 from igx.cli.manage import rm_command, stop_command
 from igx.cli.replay import replay_command
 from igx.cli.run import resume_command, run_command
+from igx.cli.show import show_command
 from igx.cli.tags import note_command, tag_command
 
 EXIT_FAILURE = 1

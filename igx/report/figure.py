@@ -22,37 +22,34 @@ Built on `matplotlib.figure.Figure` with an explicit Agg canvas rather than pypl
 figure state, no display needed, and the caller gets the Figure object back before it is saved.
 Margins are fixed in inches rather than left to a layout engine, which would cost as much as
 drawing the figure, twice (PNG and PDF).
+
+This module lays the figure out and draws it; what it draws is in `figure_data.py` (curves, the
+families' x ranges), its words in `figure_text.py` (title, evidence lines), its legend in
+`figure_legend.py`, and the files it is saved to in `figure_output.py`.
 """
 
 from __future__ import annotations
 
 import math
-import textwrap
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from igx.report import grid
 from igx.report.cells import Cell
-from igx.report.intervals import cell_bounds
+from igx.report.figure_data import Curve, family_spans, panel_curves
+from igx.report.figure_legend import add_shared_legend
+from igx.report.figure_text import evidence_text, reduced_protocol_text, title_text
 from igx.report.stats import Bootstrap
 
 BANDS = ("ci", "std")
 BAND_ALPHA = 0.3  # the original plot_results.py
 PANEL_COLUMNS = 5
-# Further configuration groups of one algorithm: its own style first, then these in turn
-GROUP_LINESTYLES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)))
 REFERENCE_COLOR = "slategray"
-FIGURE_NAME = "figure2"
-FAMILY_NAMES = {grid.MINIGRID: "Minigrid", grid.VIZDOOM: "ViZDoom", grid.GRAPH: "Section 4 examples"}
-DEFAULT_SPAN = 2**20  # x range of a family with neither a paper budget nor drawn runs
 Y_FLOOR = -0.05  # room below 0: a curve at exactly 0 must not vanish into the x axis
 MARKERS_PER_CURVE = 8  # at most about this many markers on a curve: readable at 16 or 128 points
 MARKER_SIZE = 4.5
 MARKER_SCALE = {"*": 1.5}  # a star of the same size looks smaller than the other markers
 BAND_ZORDER, REFERENCE_ZORDER, CURVE_ZORDER = 1.0, 1.5, 2.5
-DPI = 120
 # Sizes in inches: a panel is the same size in a one-panel figure as in the full grid.
 PANEL_WIDTH_INCHES, PANEL_HEIGHT_INCHES = 2.85, 2.0
 LEFT_INCHES, RIGHT_INCHES = 0.7, 0.25  # y tick labels and axis label; the last tick label
@@ -61,139 +58,9 @@ ROW_GAP_INCHES = 0.85  # x tick labels, then the next row's title and evidence l
 PANEL_HEADER_INCHES = 0.45  # a panel's title and evidence line, above the first row
 TITLE_LINE_INCHES, TITLE_TOP_INCHES = 0.2, 0.08
 BOTTOM_INCHES = 0.5  # x tick labels and axis label of the bottom row
-LEGEND_COLUMNS = 5
-LEGEND_SIDE_INCHES = 0.1  # kept clear on each side of the legend
 LEGEND_GAP_INCHES = 0.0  # the legend box has its own border padding
-TITLE_CHARS_PER_INCH = 13  # of the medium-size title: it wraps to the figure's width
 PANEL_TITLE_PAD_POINTS = 13  # room under a panel's title for its evidence line
 EVIDENCE_GAP_POINTS = 3
-
-
-@dataclass(frozen=True)
-class Curve:
-    env: str
-    algo: str
-    group: str
-    label: str
-    color: str
-    linestyle: object
-    frames: np.ndarray
-    mean: np.ndarray
-    low: np.ndarray
-    high: np.ndarray
-    n_seeds: int
-    marker: str = "o"
-
-
-def curve_of(cell: Cell, band: str, bootstrap: Bootstrap, label: str, linestyle: object = "-") -> Curve:
-    """The mean curve of a cell and its band: at each point the interval of the mean over seeds
-    that `igx compare` gives a cell (t over seeds, floored by the episodes' noise; none for one
-    seed), or the paper's mean +/- population std."""
-    scores = cell.scores
-    mean = scores.mean(axis=0)
-    if band == "std":
-        spread = scores.std(axis=0)  # population std (ddof 0), as the paper's band
-        low, high = mean - spread, mean + spread
-    elif cell.n_seeds < 2:
-        low, high = mean, mean  # one seed: no interval to draw
-    else:
-        noise = cell.point_noise_var(grid.uses_success_rate(cell.env))
-        low, high = cell_bounds(scores.T, None if noise is None else noise.T, bootstrap.level)
-    style = grid.algorithm_style(cell.algo)
-    return Curve(cell.env, cell.algo, cell.group, label, style.color, linestyle, cell.frames,
-                 mean, low, high, cell.n_seeds, style.marker)
-
-
-def group_linestyles(algo: str) -> list[object]:
-    """Line styles of an algorithm's configuration groups: its own, then the others."""
-    own = grid.algorithm_style(algo).linestyle
-    return [own, *(style for style in GROUP_LINESTYLES if style != own)]
-
-
-def panel_curves(cells: list[Cell], band: str, bootstrap: Bootstrap) -> list[Curve]:
-    """Curves of one panel; an algorithm with several groups gets one curve per group, labelled
-    by its group hash and told apart by line style (the marker stays the algorithm's)."""
-    by_algo: dict[str, list[Cell]] = {}
-    for cell in sorted(cells, key=lambda c: (grid.algorithm_order(c.algo), c.group)):
-        by_algo.setdefault(cell.algo, []).append(cell)
-    curves = []
-    for algo, groups in by_algo.items():
-        name = grid.algorithm_style(algo).paper_name
-        styles = group_linestyles(algo)
-        for index, cell in enumerate(groups):
-            label = name if len(groups) == 1 else f"{name} [group {cell.group}]"
-            curves.append(curve_of(cell, band, bootstrap, label, styles[index % len(styles)]))
-    return curves
-
-
-def band_description(band: str, bootstrap: Bootstrap) -> str:
-    if band == "std":
-        return "band: +/- population std over seeds"
-    return f"band: {bootstrap.level:.0%} CI of the mean over seeds (t, skew-corrected, floored by episode noise)"
-
-
-def frames_text(frames: int) -> str:
-    """A frame count in binary units, as the x axis: 16k, 48k, 1M, 1.5M (256 below 1k)."""
-    if frames >= 2**20:
-        return f"{frames / 2**20:.3g}M"
-    if frames >= 2**10:
-        return f"{frames / 2**10:.4g}k"
-    return str(frames)
-
-
-def evidence_text(cells: list[Cell]) -> str:
-    """What curves rest on: '10 seeds x 1M frames', or '3-10 seeds, 16k-1M frames' where they differ."""
-    seeds = sorted({cell.n_seeds for cell in cells})
-    frames = sorted({cell.last_frame for cell in cells})
-    counted = f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
-    counted += " seed" if seeds[-1] == 1 else " seeds"
-    if len(frames) == 1:
-        return f"{counted} x {frames_text(frames[0])} frames"
-    return f"{counted}, {frames_text(frames[0])}-{frames_text(frames[-1])} frames"
-
-
-def families_of(panels: list[grid.EnvPanel]) -> list[str]:
-    """The panels' families, in the order their panels come."""
-    return list(dict.fromkeys(panel.family for panel in panels))
-
-
-def family_cells(cells: list[Cell], panels: list[grid.EnvPanel], family: str) -> list[Cell]:
-    envs = {panel.id for panel in panels if panel.family == family}
-    return [cell for cell in cells if cell.env in envs]
-
-
-def family_spans(cells: list[Cell], panels: list[grid.EnvPanel]) -> dict[str, int]:
-    """One x range per family: the paper's frame budget (`grid.PAPER_PROTOCOL`) or the family's
-    longest drawn run, whichever is longer; a family without a budget: its longest run."""
-    spans = {}
-    for family in families_of(panels):
-        longest = [cell.last_frame for cell in family_cells(cells, panels, family)]
-        protocol = grid.PAPER_PROTOCOL.get(family)
-        budget = [protocol[0]] if protocol else []
-        spans[family] = max([*longest, *budget]) if longest or budget else DEFAULT_SPAN
-    return spans
-
-
-def reduced_protocol_text(cells: list[Cell], panels: list[grid.EnvPanel]) -> str | None:
-    """'reduced protocol: 3 seeds x 16k frames of the paper's 10 x 1M on Minigrid' where any
-    drawn cell of a family has fewer seeds or frames than the paper ran on it (the graph examples:
-    than the protocol taken for them); None at the full protocol."""
-    shortfalls = []
-    for family in families_of(panels):
-        protocol = grid.PAPER_PROTOCOL.get(family)
-        drawn = family_cells(cells, panels, family)
-        if protocol is None or not drawn:
-            continue
-        frames, seeds = protocol
-        if all(cell.n_seeds >= seeds and cell.last_frame >= frames for cell in drawn):
-            continue
-        protocol_text = f"{seeds} x {frames_text(frames)}"
-        if family == grid.GRAPH:  # the paper gives no protocol for them
-            shortfalls.append(f"{evidence_text(drawn)} of the {protocol_text} taken for the {FAMILY_NAMES[family]}")
-        else:
-            shortfalls.append(f"{evidence_text(drawn)} of the paper's {protocol_text} on "
-                              f"{FAMILY_NAMES.get(family, family)}")
-    return "reduced protocol: " + "; ".join(shortfalls) if shortfalls else None
 
 
 def build_figure2(cells: list[Cell], *, band: str = "ci", bootstrap: Bootstrap | None = None,
@@ -236,23 +103,6 @@ def build_figure2(cells: list[Cell], *, band: str = "ci", bootstrap: Bootstrap |
                            top=1.0 - top / height, bottom=bottom / height,
                            wspace=column_gap / PANEL_WIDTH_INCHES, hspace=ROW_GAP_INCHES / PANEL_HEIGHT_INCHES)
     return figure
-
-
-def title_text(band: str, bootstrap: Bootstrap, reduced: str | None, width_inches: float,
-               families: set[str] = frozenset()) -> str:
-    """The figure's title, each line wrapped to the figure's width; what the y axes show (ViZDoom
-    panels show the success rate)."""
-    if families == {grid.VIZDOOM}:
-        measure = "success rate"
-    elif grid.VIZDOOM in families:
-        measure = "mean evaluation return (ViZDoom: success rate)"
-    else:
-        measure = "mean evaluation return"
-    lines = [f"Figure 2: {measure} against training frames", band_description(band, bootstrap)]
-    if reduced:
-        lines.append(reduced)
-    chars = max(30, int(width_inches * TITLE_CHARS_PER_INCH))
-    return "\n".join(textwrap.fill(line, chars) for line in lines)
 
 
 def share_y_tick_labels(axes, columns: int) -> bool:
@@ -357,76 +207,3 @@ def frames_label(value: float, step: int) -> str:
     if step >= 2**19 or value % 2**20 == 0:
         return f"{value / 2**20:g}M"
     return f"{value / 2**10:g}k"
-
-
-def add_shared_legend(figure, axes) -> float:
-    """One legend for every panel: algorithms in the grid's order, then the reference lines; each
-    entry shows its marker and line style. As many entries side by side as the figure's width
-    holds (measured, not guessed: mathtext labels vary): a narrow figure gets more rows.
-    Returns its height in inches (0 without entries)."""
-    handles: dict[str, object] = {}
-    for ax in axes:
-        for handle, label in zip(*ax.get_legend_handles_labels()):
-            handles.setdefault(label, handle)
-    if not handles:
-        return 0.0
-    curves = [label for label, h in handles.items() if str(h.get_gid()).startswith("curve:")]
-    # the grid's order, whichever panel an algorithm first appears in (gid: "curve:algo:group")
-    curves.sort(key=lambda label: curve_order(handles[label].get_gid()))
-    references = [label for label in handles if label not in curves]
-    labels = curves + references
-    renderer = figure.canvas.get_renderer()
-    for columns in range(min(LEGEND_COLUMNS, len(labels)), 0, -1):
-        legend = figure.legend([handles[label] for label in labels], labels, loc="lower center",
-                               numpoints=1, bbox_to_anchor=(0.5, 0.0), ncols=columns, fontsize="small",
-                               frameon=False)
-        box = legend.get_window_extent(renderer)
-        if box.width <= figure.bbox.width - 2 * LEGEND_SIDE_INCHES * figure.dpi or columns == 1:
-            return box.height / figure.dpi
-        legend.remove()
-    raise AssertionError("unreachable: one column always returns")
-
-
-def curve_order(gid: str) -> tuple:
-    _, algo, group = gid.split(":", 2)
-    return (*grid.algorithm_order(algo), group)
-
-
-def figure_paths(out: Path | None, home: Path) -> tuple[Path, Path]:
-    """(png, pdf): `out` with both suffixes ('.png'/'.pdf' or none given), inside `out` if it is a
-    directory, else `$IGX_HOME/figures/figure2.*`."""
-    if out is None:
-        stem = home / "figures" / FIGURE_NAME
-    elif out.is_dir():
-        stem = out / FIGURE_NAME
-    elif out.suffix.lower() in (".png", ".pdf"):
-        stem = out.with_suffix("")
-    else:
-        stem = out
-    return stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".pdf")
-
-
-def save_figure(figure, paths: tuple[Path, Path], dpi: int = DPI) -> list[Path]:
-    from igx.runs.paths import ensure_dir
-
-    saved = []
-    for path in paths:
-        ensure_dir(path.parent, what="figure directory")
-        # PNG: light zlib compression; the default level triples encoding time for ~10% in size
-        extra = {"pil_kwargs": {"compress_level": 1}} if path.suffix == ".png" else {}
-        figure.savefig(path, dpi=dpi, **extra)
-        saved.append(path)
-    return saved
-
-
-def figure2_gaps(cells: list[Cell], panels: list[grid.EnvPanel], algos: list[str]) -> list[tuple[str, str]]:
-    """(env, algo) pairs of the grid with no runs at all, panel by panel."""
-    present = {(c.env, c.algo) for c in cells}
-    return [(panel.id, algo) for panel in panels for algo in algos if (panel.id, algo) not in present]
-
-
-def fill_command(env: str, algo: str) -> str:
-    """The `igx run` line that fills a gap with the paper's number of seeds."""
-    protocol = grid.paper_protocol(env)
-    seeds = protocol[1] if protocol else 10
-    return f"igx run --algo {algo} --env {env} --seeds {seeds}"

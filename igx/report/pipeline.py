@@ -15,7 +15,8 @@ from igx.report import grid
 from igx.report.cells import Cell, build_cells, protocol_notes, selection_notes
 from igx.report.claims import ClaimsReport, evaluate_claims
 from igx.report.evidence import Gates, departures
-from igx.report.figure import build_figure2, figure2_gaps, figure_paths, fill_command, save_figure
+from igx.report.figure import build_figure2
+from igx.report.figure_output import figure2_gaps, figure_paths, fill_command, save_figure
 from igx.report.frame import load_frame
 from igx.report.stats import Bootstrap
 from igx.report.summary import Comparison, summarise

@@ -34,7 +34,7 @@ def test_show_lists_each_metric_with_last_trend_min_and_max(igx_home):
 
 
 def test_the_trend_is_the_mean_of_each_stretch_between_the_lowest_and_highest():
-    from igx.cli.listing import sparkline
+    from igx.cli.show import sparkline
 
     assert sparkline([1, 1, 1, 1, 5, 5, 5, 5], width=2) == "▁█"
     assert sparkline(list(range(16)), width=8) == "▁▂▃▄▅▆▇█"  # stretch means 0.5, 2.5, ..., 14.5

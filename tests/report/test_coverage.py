@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from igx.report import coverage
-from igx.report.coverage import SCENARIOS, SEED_COUNTS, ClippedNormal, cell_coverage, family_error, simulate
+from igx.report.coverage import SEED_COUNTS, cell_coverage, family_error, simulate
+from igx.report.coverage_models import SCENARIOS, ClippedNormal
 
 BAR = 0.93
 TRIALS = 2000  # comparisons per scenario and seed count (14,000 per seed count): share sd ~0.005

@@ -13,7 +13,8 @@ import environments
 from igx.bench.registry_fill import add_run
 from igx.report import grid
 from igx.report.cells import Cell, build_cells
-from igx.report.figure import build_figure2, curve_of
+from igx.report.figure import build_figure2
+from igx.report.figure_data import curve_of
 from igx.report.frame import load_frame
 from igx.report.intervals import mean_estimate
 from igx.report.pipeline import Query, figure2

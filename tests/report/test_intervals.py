@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from igx.report.intervals import MeanEstimate, cell_bounds, difference_df, holm, mean_estimate, t_cdf, t_quantile
-from igx.report.intervals import welch_df
+from igx.report.intervals import MeanEstimate, cell_bounds, difference_df, holm, mean_estimate, welch_df
 from igx.report.stats import Interval
+from igx.report.t_distribution import t_cdf, t_quantile
 
 
 @pytest.mark.parametrize("p, df, table", [
