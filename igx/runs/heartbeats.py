@@ -87,10 +87,14 @@ class WorkerReports:
     def update_progress(
         self, run_id: str, *, frames: int, last_eval_return: float | None = None, claim: str | None = None
     ) -> None:
+        """The run's frames (and last evaluation's return). Frames that moved move `progress_at`
+        as a heartbeat's do: the sink's flushes write the frames more often than heartbeats, and a
+        heartbeat then sees nothing new, so a run written only here would read stalled while it
+        trains."""
         values: dict = {"frames": int(frames)}
         if last_eval_return is not None:
             values["last_eval_return"] = float(last_eval_return)
-        self._update(run_id, values, what="record progress", claim=claim)
+        self._update(run_id, values, what="record progress", claim=claim, progress=True)
 
     def record_checkpoint(self, run_id: str, *, path: str, sha256: str, frames: int,
                           claim: str | None = None) -> None:
@@ -102,11 +106,15 @@ class WorkerReports:
     def set_log_path(self, run_id: str, path: str, claim: str | None = None) -> None:
         self._update(run_id, {"log_path": path}, what="record a log path", claim=claim)
 
-    def _update(self, run_id: str, values: dict, *, what: str, claim: str | None = None) -> None:
+    def _update(self, run_id: str, values: dict, *, what: str, claim: str | None = None,
+                progress: bool = False) -> None:
         statement = sa.update(runs).where(fenced(run_id, claim))
 
         def apply(conn: Connection) -> None:
-            if conn.execute(statement.values(**values, updated_at=database_now(conn))).rowcount == 0:
+            now = database_now(conn)
+            moved = {"progress_at": sa.case((runs.c.frames != values["frames"], now), else_=runs.c.progress_at)} \
+                if progress else {}
+            if conn.execute(statement.values(**values, **moved, updated_at=now)).rowcount == 0:
                 check_claim(conn, run_id, claim, what)  # says which: no such run, or the claim is gone
                 raise UnknownRun(f"no run with id '{run_id}'")
 

@@ -172,3 +172,20 @@ def test_a_worker_that_was_marked_lost_by_mistake_comes_back(registry):
     assert registry.get(run.id).status == "running"
     registry.requeue([run.id])  # not lost any more: stays running
     assert registry.get(run.id).status == "running"
+
+
+def test_frames_the_sink_writes_move_the_progress_too(registry):
+    """The sink's flushes write a run's frames more often than heartbeats: a heartbeat after them
+    sees no change, so the flush itself must move `progress_at`, or a training run reads stalled."""
+    here = WorkerIdentity.current()
+    run = running_run(registry, here)
+    claims = {run.id: run.claim_token}
+    registry.heartbeat(claims, {run.id: Progress(2048, longest_gap_seconds=1.0)})
+    first = registry.get(run.id)
+    registry.update_progress(run.id, frames=4096, claim=run.claim_token)
+    flushed = registry.get(run.id)
+    assert flushed.frames == 4096 and flushed.progress_at > first.progress_at
+    registry.heartbeat(claims, {run.id: Progress(4096, longest_gap_seconds=1.0)})  # nothing new to it
+    assert registry.get(run.id).progress_at == flushed.progress_at
+    registry.update_progress(run.id, frames=4096, last_eval_return=0.5, claim=run.claim_token)  # no move
+    assert registry.get(run.id).progress_at == flushed.progress_at
