@@ -39,7 +39,10 @@ class FlatBatches:
 
 
 class SequenceBatches:
-    """Chunks of `recurrence` consecutive steps of one env; `size // recurrence` chunks a batch."""
+    """Chunks of `recurrence` consecutive steps of one env; `size // recurrence` chunks a batch.
+
+    A network with `batched_encoder` on (ViZDoom's) runs its encoder and heads once over the
+    whole batch and only its memory step by step (`sequence_outputs`); off, `step` per time step."""
 
     def __init__(self, steps: int, envs: int, size: int, recurrence: int, memory: torch.Tensor,
                  starts: torch.Tensor):
@@ -56,6 +59,9 @@ class SequenceBatches:
             yield (order[first:first + self.chunks_per_batch].unsqueeze(0) + offsets).reshape(-1)
 
     def outputs(self, network, obs: dict[str, torch.Tensor], rows: torch.Tensor):
+        if getattr(network, "batched_encoder", False):
+            return network.sequence_outputs(obs["image"][rows], self.memory[rows[:len(rows) // self.recurrence]],
+                                            self.keep[rows])
         steps = rows.reshape(self.recurrence, -1)
         memory = self.memory[steps[0]]
         logits, values, aux = [], [], []

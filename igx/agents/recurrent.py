@@ -32,7 +32,15 @@ class VizdoomTrunk(nn.Module):
         self.memory_cell = nn.LSTMCell(FEATURES, FEATURES)
 
     def forward(self, image: torch.Tensor, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        encoded = self.encoder(image.float() / 255.0)
+        return self.recur(self.encode(image), memory)
+
+    def encode(self, image: torch.Tensor) -> torch.Tensor:
+        """The encoder alone, (B, 1, 84, 84) -> (B, FEATURES): it has no memory, so the images of
+        a whole sequence batch can pass it at once."""
+        return self.encoder(image.float() / 255.0)
+
+    def recur(self, encoded: torch.Tensor, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One LSTM step: (features, memory after the step)."""
         h, c = self.memory_cell(encoded, (memory[:, :FEATURES], memory[:, FEATURES:]))
         return h, torch.cat([h, c], dim=1)
 
@@ -42,6 +50,9 @@ class RecurrentActorCritic(nn.Module):
 
     recurrent = True
     stackable = False  # sequences with memory learn one seed at a time
+    # updates and value passes run the encoder and heads once over all of a batch's steps, the LSTM
+    # step by step (`sequence_outputs`); off only to measure what that buys (igx bench --vizdoom)
+    batched_encoder = True
     memory_size = 2 * FEATURES
 
     def __init__(self, num_actions: int, trunk: VizdoomTrunk | None = None, aux_policy: bool = False):
@@ -57,8 +68,27 @@ class RecurrentActorCritic(nn.Module):
     def step(self, obs: dict[str, torch.Tensor], memory: torch.Tensor):
         """(logits, values, aux logits or None, memory after this observation)."""
         features, memory = self.trunk(obs["image"], memory)
+        return (*self.heads(features), memory)
+
+    def heads(self, features: torch.Tensor):
+        """(logits, values, aux logits or None) of the trunk's features (B, FEATURES)."""
         aux = self.aux_policy_head(features) if self.aux_policy_head is not None else None
-        return self.policy_head(features), self.value_head(features).squeeze(-1), aux, memory
+        return self.policy_head(features), self.value_head(features).squeeze(-1), aux
+
+    def sequence_outputs(self, images: torch.Tensor, memory: torch.Tensor, keep: torch.Tensor):
+        """(logits, values, aux) over R steps of C sequences, time-major rows (R*C, ...): the
+        encoder and the heads in one pass each over all R*C rows, the LSTM step by step from
+        `memory` (C, M), which `keep` (R*C, 1) zeroes where a step begins an episode. The same
+        function as R calls of `step`, in far fewer and larger products."""
+        steps = keep.shape[0] // memory.shape[0]
+        encoded = self.trunk.encode(images).reshape(steps, memory.shape[0], -1)
+        features = []
+        for j in range(steps):
+            if j:
+                memory = memory * keep.reshape(steps, -1, 1)[j]
+            h, memory = self.trunk.recur(encoded[j], memory)
+            features.append(h)
+        return self.heads(torch.cat(features))
 
     def forward(self, obs: dict[str, torch.Tensor], memory: torch.Tensor | None = None):
         memory = self.initial_memory(obs["image"].shape[0]) if memory is None else memory

@@ -67,6 +67,8 @@ def state_values(network: ActorCritic, rollout: Rollout) -> tuple[torch.Tensor, 
 
 def recurrent_state_values(network, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
     """The same along time with the memory: each value reads the memory before its own step."""
+    if getattr(network, "batched_encoder", False):
+        return batched_state_values(network, rollout)
     steps, n = rollout.actions.shape
     finals = {t: (envs, final) for t, envs, final in rollout.truncations}
     memory, current, following = rollout.first_memory, [], torch.zeros(steps, n)
@@ -83,6 +85,28 @@ def recurrent_state_values(network, rollout: Rollout) -> tuple[torch.Tensor, tor
     _, last_values, _, _ = network.step(rollout.last_obs, memory * (~last_start).float().unsqueeze(1))
     shifted = torch.cat([current[1:], last_values.unsqueeze(0)])  # V(obs_{t+1}) within the episode
     return current, torch.where(rollout.truncated, following, shifted)
+
+
+def batched_state_values(network, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
+    """`recurrent_state_values` with the encoder and the heads in one pass over every step's
+    observations (they have no memory) and only the LSTM step by step."""
+    steps, n = rollout.actions.shape
+    finals = {t: (envs, final) for t, envs, final in rollout.truncations}
+    images = torch.cat([rollout.obs["image"].reshape(steps * n, *rollout.obs["image"].shape[2:]),
+                        rollout.last_obs["image"]])
+    encoded = network.trunk.encode(images).reshape(steps + 1, n, -1)
+    memory, features, following = rollout.first_memory, [], torch.zeros(steps, n)
+    for t in range(steps):
+        memory = memory * (~rollout.starts[t]).float().unsqueeze(1)
+        h, memory = network.trunk.recur(encoded[t], memory)
+        features.append(h)
+        if t in finals:
+            envs, final = finals[t]
+            following[t, envs] = network.step(final, memory[envs])[1]
+    last_start = rollout.terminated[-1] | rollout.truncated[-1]
+    features.append(network.trunk.recur(encoded[steps], memory * (~last_start).float().unsqueeze(1))[0])
+    values = network.heads(torch.cat(features))[1].reshape(steps + 1, n)
+    return values[:-1], torch.where(rollout.truncated, following, values[1:])
 
 
 @dataclass

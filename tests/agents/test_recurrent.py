@@ -91,3 +91,38 @@ def test_resume_is_exact_on_vizdoom(algo):
     finally:
         for trainer in (straight, first, second):
             trainer.close()
+
+
+def test_the_batched_encoder_gives_the_step_by_step_outputs_and_gradients():
+    """Sequences run their encoder and heads once over the batch and the LSTM step by step: the
+    same function and gradient as `step` called per time step, to rounding; so are the values of
+    the value pass."""
+    trainer = Trainer(tiny("ppo"), 0)
+    try:
+        network = trainer.networks["policy"]
+        rollout = collect_group([trainer], [[trainer.streams[0]]])[0][0]
+        obs = {k: v.reshape(-1, *v.shape[2:]) for k, v in rollout.obs.items()}
+        rows = next(iter(make_batches(network, rollout, 16, 8).index_sets(torch.Generator().manual_seed(0))))
+        results = []
+        for batched in (True, False):
+            network.batched_encoder = batched  # this instance only
+            logits, values, _ = make_batches(network, rollout, 16, 8).outputs(network, obs, rows)
+            grads = torch.autograd.grad(logits.log_softmax(-1).sum() + values.square().sum(),
+                                        list(network.parameters()), allow_unused=True)
+            results.append((logits, values, grads))
+        (logits, values, grads), (step_logits, step_values, step_grads) = results
+        torch.testing.assert_close(logits, step_logits, rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(values, step_values, rtol=1e-5, atol=1e-6)
+        for mine, reference in zip(grads, step_grads):
+            assert (mine is None) == (reference is None)
+            if mine is not None:
+                torch.testing.assert_close(mine, reference, rtol=1e-4, atol=1e-5)
+        from igx.agents.rollout import batched_state_values, recurrent_state_values
+
+        with torch.no_grad():
+            network.batched_encoder = False
+            for mine, reference in zip(batched_state_values(network, rollout), recurrent_state_values(network, rollout)):
+                torch.testing.assert_close(mine, reference, rtol=1e-5, atol=1e-6)
+        assert RecurrentActorCritic.batched_encoder  # the default
+    finally:
+        trainer.close()
