@@ -178,6 +178,9 @@ def vizdoom_plan(options: BenchOptions) -> list[Measurement]:
                     {"env_id": VIZDOOM_ENV, "n": 16, "seconds": options.env_seconds * 2}, "ViZDoom env steps/s, 16 engines"),
         Measurement("vizdoom/elf", "vizdoom_training", {"algo": "elf", "seeds": 1, "env_id": VIZDOOM_ENV, **window},
                     "ELF on monster_room_1, one worker"),
+        Measurement("vizdoom/elf_step_by_step", "vizdoom_training",
+                    {"algo": "elf", "seeds": 1, "env_id": VIZDOOM_ENV, **window, "batched_encoder": False},
+                    "ELF on monster_room_1, one worker, the encoder run step by step in the updates (A/B)"),
     ]
 
 
@@ -197,12 +200,13 @@ def run_children_together(measurement: Measurement, cores: list[int], timeout: f
 
 def run_vizdoom(options: BenchOptions, progress: Callable[[str], None] = lambda _: None) -> dict[str, dict]:
     """ViZDoom's measurements: one worker pinned to the bench core, then one per usable core at once."""
-    env_steps, one = vizdoom_plan(options)
+    env_steps, one, step_by_step = vizdoom_plan(options)
     cores = usable_cores()[:2]
-    progress(f"[1/3] {env_steps.title}")
+    progress(f"[1/4] {env_steps.title}")
     results = {env_steps.label: run_child(env_steps, options.core, timeout=1800.0)}
-    progress(f"[2/3] {one.title}")
-    results[one.label] = run_child(one, options.core, timeout=1800.0)
-    progress(f"[3/3] ELF on monster_room_1, {len(cores)} workers side by side (cores {cores})")
+    for index, measurement in enumerate((one, step_by_step), start=2):
+        progress(f"[{index}/4] {measurement.title}")
+        results[measurement.label] = run_child(measurement, options.core, timeout=1800.0)
+    progress(f"[4/4] ELF on monster_room_1, {len(cores)} workers side by side (cores {cores})")
     results["vizdoom/elf_workers"] = {"cores": cores, "workers": run_children_together(one, cores)}
     return results

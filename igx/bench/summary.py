@@ -243,6 +243,8 @@ def vizdoom_summary(results: dict[str, dict], options: BenchOptions) -> dict:
         "env_engines": results["vizdoom/env_steps"]["n"],
         "elf_frames_per_update": one["frames_per_update"],
         "elf_one_worker_fps": fps(one),
+        "elf_one_worker_fps_encoder_step_by_step": fps(results["vizdoom/elf_step_by_step"]),
+        "batched_encoder_speedup": finite_ratio(fps(one), fps(results["vizdoom/elf_step_by_step"])),
         "elf_workers": len(per_worker), "elf_workers_cores": side_by_side["cores"],
         "elf_workers_fps_each": per_worker, "elf_workers_fps_total": sum(per_worker),
         "hours_per_run_one_worker": one_run_hours(one),

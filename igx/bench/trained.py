@@ -58,7 +58,9 @@ def measure_point(trained, algo: str, env_id: str, seeds: int, seconds: float, r
                   precision: str) -> dict:
     from igx.agents.optimise import StackedLearner
 
-    group = build_trainers(algo, seeds, precision, env_id)
+    # a budget far past the trained run's frames: the group adopting a finished run still trains, however
+    # many updates the windows take
+    group = build_trainers(algo, seeds, precision, env_id, frames=trained.frames + 2**30)
     adopt(group, trained)
     point = {"frames": trained.frames, "distinct_inputs_per_minibatch": distinct_per_minibatch(group),
              "minibatch_size": group[0].settings.minibatch_size}
@@ -74,10 +76,11 @@ def measure_point(trained, algo: str, env_id: str, seeds: int, seconds: float, r
 
 
 def measure_trained_group(algo: str, env_id: str, seeds: int, frames_points: list[int], seconds: float,
-                          repeats: int, precision: str = "fp32") -> dict:
+                          repeats: int, precision: str = "fp32", budget: int | None = None) -> dict:
     """Frames/s of a `seeds`-seed group at frame 0 and at each of `frames_points` of one run's
-    training (with and without the distinct-input pass), and the training it took to get there."""
-    trained = build_trainers(algo, 1, precision, env_id)[0]
+    training (with and without the distinct-input pass), and the training it took to get there.
+    `budget`: the trained run's frame budget (default the paper's; its last point is its end)."""
+    trained = build_trainers(algo, 1, precision, env_id, frames=budget)[0]
     points, training_s = [], 0.0
     for target in (0, *frames_points):
         start = time.perf_counter()

@@ -33,10 +33,14 @@ def paper_config(algo: str, env_id: str = BENCH_ENV) -> dict:
     return resolve(algo, env_id, environments.get_env_info(env_id).family, {}).config
 
 
-def build_trainers(algo: str, seeds: int, precision: str = "fp32", env_id: str = BENCH_ENV) -> list:
+def build_trainers(algo: str, seeds: int, precision: str = "fp32", env_id: str = BENCH_ENV,
+                   frames: int | None = None) -> list:
+    """`seeds` trainers of the paper's configuration (`frames`: another frame budget)."""
     from igx.agents.trainer import Trainer
 
     config = {**paper_config(algo, env_id), "precision": precision}
+    if frames is not None:
+        config["frames"] = frames
     return [Trainer(config, seed) for seed in range(seeds)]
 
 
@@ -50,9 +54,15 @@ def lockstep_update(trainers: list) -> int:
 
 
 def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, burn_in: int,
-                         precision: str = "fp32", env_id: str = BENCH_ENV, warm_up_update: bool = True) -> dict:
+                         precision: str = "fp32", env_id: str = BENCH_ENV, warm_up_update: bool = True,
+                         batched_encoder: bool = True) -> dict:
     """Aggregate frames/s of `seeds` trainers of `algo` (1: one run) trained together in one
-    process, after `burn_in` updates (or one warm-up update; none where an update takes minutes)."""
+    process, after `burn_in` updates (or one warm-up update; none where an update takes minutes).
+    `batched_encoder` off: recurrent networks run their encoder step by step in updates and value
+    passes (the A/B of `igx.agents.recurrent.RecurrentActorCritic.batched_encoder`)."""
+    from igx.agents.recurrent import RecurrentActorCritic
+
+    RecurrentActorCritic.batched_encoder = batched_encoder
     trainers = build_trainers(algo, seeds, precision, env_id)
 
     def warm_up() -> None:
@@ -66,7 +76,7 @@ def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, bu
     for trainer in trainers:
         trainer.close()  # ViZDoom engines are child processes
     return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "fps": windows,
-            "frames_per_update": frames_per_update, "burn_in_updates": burn_in}
+            "frames_per_update": frames_per_update, "burn_in_updates": burn_in, "batched_encoder": batched_encoder}
 
 
 def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int, precision: str = "fp32",

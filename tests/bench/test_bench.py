@@ -172,6 +172,9 @@ def test_vizdoom_bench_reports_env_and_elf_figures():
     doom = igx_json("bench", "--vizdoom", "--quick", "--json")["vizdoom"]
     assert doom["env_id"] == "monster_room_1" and doom["elf_frames_per_update"] == 4096
     assert positive_finite(doom["env_steps_per_s_per_core"]) and positive_finite(doom["elf_one_worker_fps"])
+    assert positive_finite(doom["elf_one_worker_fps_encoder_step_by_step"])
+    assert doom["batched_encoder_speedup"] == pytest.approx(
+        doom["elf_one_worker_fps"] / doom["elf_one_worker_fps_encoder_step_by_step"])
     assert len(doom["elf_workers_fps_each"]) == doom["elf_workers"] >= 1
     assert all(positive_finite(f) for f in doom["elf_workers_fps_each"])
     assert doom["elf_workers_fps_total"] == pytest.approx(sum(doom["elf_workers_fps_each"]))
@@ -197,7 +200,10 @@ def test_a_runs_average_speed_integrates_seconds_per_frame_between_the_points():
 def test_the_trained_group_is_measured_at_each_point_with_and_without_the_distinct_pass():
     from igx.bench.trained import measure_trained_group
 
-    result = measure_trained_group("ppo", "late_explore", seeds=2, frames_points=[4096], seconds=0.05, repeats=1)
+    # the last point is the trained run's end (its budget), as 2^20 is in the full bench: the group
+    # adopting a finished run must still train
+    result = measure_trained_group("ppo", "late_explore", seeds=2, frames_points=[4096], seconds=0.05, repeats=1,
+                                   budget=4096)
     assert [p["frames"] for p in result["points"]] == [0, 4096]
     for p in result["points"]:
         assert positive_finite(p["distinct_inputs"]["median"]) and positive_finite(p["every_row"]["median"])
