@@ -20,7 +20,6 @@ from igx.agents.rollout import Collector, ForwardOne, Rollout, StepEnvs, collect
 from igx.agents.sections import section
 
 
-
 class GroupForward(Protocol):
     """What the group collection asks of the networks (given by `group.GroupAnswer`)."""
 

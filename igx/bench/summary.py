@@ -135,9 +135,11 @@ def trained_summary(results: dict[str, dict]) -> dict:
 
 
 def slice_projection(trained: dict) -> dict:
-    """The projected wall time of one real slice, `igx run --algo ppo --env late_explore --seeds 10`
-    (one worker trains the group: training at the run-average speed, then every evaluation of
-    every seed at the trained policies' run-average cost), to check against a measured run."""
+    """The projected wall time of one real slice, `igx run --algo ppo --env late_explore --seeds 10
+    --jobs 1` (one worker trains the 10-seed group, as the bench's group measurements do: training
+    at the run-average speed, then every evaluation of every seed at the trained policies'
+    run-average cost), to check against a measured run. (`--jobs 2` would split the ten seeds into
+    two workers of five: another measurement.)"""
     from igx.agents.config import TRAINING_DEFAULTS
 
     if "late_explore" not in trained:
@@ -147,7 +149,7 @@ def slice_projection(trained: dict) -> dict:
     training_s = seeds * frames / late["run_average_fps"]["distinct_inputs"]
     evaluation_s = seeds * projection.evaluations_per_run(projection.figure2_config("ppo")) * \
         late["run_average_evaluation_s"]
-    return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds}", "training_s": training_s,
+    return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds} --jobs 1", "training_s": training_s,
             "evaluation_s": evaluation_s, "projected_wall_s": training_s + evaluation_s}
 
 
