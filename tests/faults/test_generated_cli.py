@@ -4,14 +4,13 @@ message for 2, never a traceback, and the registry byte-identical afterwards."""
 
 from __future__ import annotations
 
-import sqlite3
 import string
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from clitools import igx
+from clitools import dump, igx
 from faults.harness import generated
 from igx.agents.config import resolve
 from igx.runs.records import STATUSES, Evaluation, NewRun
@@ -98,15 +97,6 @@ def registry_file(igx_home):
     return path, [run.id for run in runs]
 
 
-def content(path) -> list[str]:
-    """The registry's content (a WAL checkpoint may move bytes without changing it)."""
-    connection = sqlite3.connect(path)
-    try:
-        return list(connection.iterdump())
-    finally:
-        connection.close()
-
-
 def answered_or_explained(result) -> bool:
     return result.exit_code == 0 or clear_failure(result)
 
@@ -122,13 +112,13 @@ name_filter = st.one_of(st.sampled_from(["ppo", "PPO", "elf", "example_1", "late
 def test_ls_filters_answer_or_explain(registry_file, status, algo, env, group, limit, show_all, output,
                                      fault_table):
     path, _ = registry_file
-    before = content(path)
+    before = dump(path)
     options = [*(["--status", status] if status is not None else []), *(["--algo", algo] if algo is not None else []),
                *(["--env", env] if env is not None else []), *(["--group", group] if group is not None else []),
                "--limit", str(limit), *(["--all"] if show_all else []), *output]
     result = igx("ls", *options)
     must_refuse = status not in (None, *STATUSES) or (limit < 1 and not show_all)
-    unchanged = content(path) == before
+    unchanged = dump(path) == before
     fault_table.record("generated `igx ls` filters", 1,
                        int(answered_or_explained(result) and unchanged and (result.exit_code == 2) >= must_refuse),
                        "exit 0, or 2 with a message; registry unchanged")
@@ -142,10 +132,10 @@ def test_ls_filters_answer_or_explain(registry_file, status, algo, env, group, l
 @given(text=st.text(max_size=12), as_json=st.booleans())
 def test_any_id_shows_a_run_or_says_which_id_is_unknown(registry_file, text, as_json, fault_table):
     path, ids = registry_file
-    before = content(path)
+    before = dump(path)
     result = igx("show", text, *(["--json"] if as_json else []))
     shown_rightly = result.exit_code != 0 or any(run_id.startswith(text.strip().lower()) for run_id in ids)
-    unchanged = content(path) == before
+    unchanged = dump(path) == before
     fault_table.record("generated `igx show` ids", 1, int(answered_or_explained(result) and shown_rightly and unchanged),
                        "the run, or exit 2 naming the id; registry unchanged")
     assert answered_or_explained(result), (text, result.output)
@@ -157,11 +147,11 @@ def test_any_id_shows_a_run_or_says_which_id_is_unknown(registry_file, text, as_
        resamples=st.integers(-2, 30), frames_at=st.none() | st.integers(-2, 5000))
 def test_compare_filters_answer_or_explain(registry_file, envs, algos, resamples, frames_at, fault_table):
     path, _ = registry_file
-    before = content(path)
+    before = dump(path)
     options = [*(f"--env={e}" for e in envs), *(f"--algo={a}" for a in algos), "--resamples", str(resamples),
                *(["--frames-at", str(frames_at)] if frames_at is not None else []), "--json"]
     result = igx("compare", *options)
-    unchanged = content(path) == before
+    unchanged = dump(path) == before
     fault_table.record("generated `igx compare` filters", 1,
                        int(answered_or_explained(result) and unchanged and (result.exit_code == 2) >= (resamples < 1)),
                        "exit 0, or 2 with a message; registry unchanged")
