@@ -39,10 +39,9 @@ class FlatBatches:
 
 
 class SequenceBatches:
-    """Chunks of `recurrence` consecutive steps of one env; `size // recurrence` chunks a batch.
-
-    A network with `batched_encoder` on (ViZDoom's) runs its encoder and heads once over the
-    whole batch and only its memory step by step (`sequence_outputs`); off, `step` per time step."""
+    """Chunks of `recurrence` consecutive steps of one env; `size // recurrence` chunks a batch,
+    run through the network's `sequence_outputs` (its memory step by step from the one stored at
+    collection, reset at episode starts)."""
 
     def __init__(self, steps: int, envs: int, size: int, recurrence: int, memory: torch.Tensor,
                  starts: torch.Tensor):
@@ -59,21 +58,8 @@ class SequenceBatches:
             yield (order[first:first + self.chunks_per_batch].unsqueeze(0) + offsets).reshape(-1)
 
     def outputs(self, network, obs: dict[str, torch.Tensor], rows: torch.Tensor):
-        if getattr(network, "batched_encoder", False):
-            return network.sequence_outputs(obs["image"][rows], self.memory[rows[:len(rows) // self.recurrence]],
-                                            self.keep[rows])
-        steps = rows.reshape(self.recurrence, -1)
-        memory = self.memory[steps[0]]
-        logits, values, aux = [], [], []
-        for j, index in enumerate(steps):
-            if j:
-                memory = memory * self.keep[index]
-            step_logits, step_values, step_aux, memory = network.step({k: v[index] for k, v in obs.items()}, memory)
-            logits.append(step_logits)
-            values.append(step_values)
-            aux.append(step_aux)
-        aux_cat = torch.cat(aux) if aux[0] is not None else None
-        return torch.cat(logits), torch.cat(values), aux_cat
+        first = rows[:len(rows) // self.recurrence]  # time-major: the sequences' first steps
+        return network.sequence_outputs(obs["image"][rows], self.memory[first], self.keep[rows])
 
 
 def make_batches(network, rollout, size: int, recurrence: int):

@@ -50,8 +50,8 @@ class RecurrentActorCritic(nn.Module):
 
     recurrent = True
     stackable = False  # sequences with memory learn one seed at a time
-    # updates and value passes run the encoder and heads once over all of a batch's steps, the LSTM
-    # step by step (`sequence_outputs`); off only to measure what that buys (igx bench --vizdoom)
+    # updates and value passes run the encoder once over all of a batch's steps, the LSTM step by
+    # step (`encode_steps`); off only to measure what that buys (igx bench --vizdoom)
     batched_encoder = True
     memory_size = 2 * FEATURES
 
@@ -75,22 +75,25 @@ class RecurrentActorCritic(nn.Module):
         aux = self.aux_policy_head(features) if self.aux_policy_head is not None else None
         return self.policy_head(features), self.value_head(features).squeeze(-1), aux
 
+    def encode_steps(self, images: torch.Tensor) -> torch.Tensor:
+        """The encoder over R steps of C images (R, C, ...) -> (R, C, FEATURES): in one pass
+        (`batched_encoder`), or step by step (what igx bench compares it with)."""
+        steps, count = images.shape[:2]
+        if self.batched_encoder:
+            return self.trunk.encode(images.reshape(steps * count, *images.shape[2:])).reshape(steps, count, -1)
+        return torch.stack([self.trunk.encode(step) for step in images])
+
     def sequence_outputs(self, images: torch.Tensor, memory: torch.Tensor, keep: torch.Tensor):
         """(logits, values, aux) over R steps of C sequences, time-major rows (R*C, ...): the
-        encoder and the heads in one pass each over all R*C rows, the LSTM step by step from
+        encoder (`encode_steps`) and the heads over all R*C rows, the LSTM step by step from
         `memory` (C, M), which `keep` (R*C, 1) zeroes where a step begins an episode. The same
         function as R calls of `step`, in far fewer and larger products."""
-        steps = keep.shape[0] // memory.shape[0]
-        encoded = self.trunk.encode(images).reshape(steps, memory.shape[0], -1)
+        steps, count = keep.shape[0] // memory.shape[0], memory.shape[0]
+        encoded = self.encode_steps(images.reshape(steps, count, *images.shape[1:]))
         features = []
         for j in range(steps):
             if j:
-                memory = memory * keep.reshape(steps, -1, 1)[j]
+                memory = memory * keep.reshape(steps, count, 1)[j]
             h, memory = self.trunk.recur(encoded[j], memory)
             features.append(h)
         return self.heads(torch.cat(features))
-
-    def forward(self, obs: dict[str, torch.Tensor], memory: torch.Tensor | None = None):
-        memory = self.initial_memory(obs["image"].shape[0]) if memory is None else memory
-        logits, values, _, _ = self.step(obs, memory)
-        return logits, values

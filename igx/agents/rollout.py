@@ -66,35 +66,12 @@ def state_values(network: ActorCritic, rollout: Rollout) -> tuple[torch.Tensor, 
 
 
 def recurrent_state_values(network, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
-    """The same along time with the memory: each value reads the memory before its own step."""
-    if getattr(network, "batched_encoder", False):
-        return batched_state_values(network, rollout)
+    """The same along time with the memory: each value reads the memory before its own step. The
+    encoder (`encode_steps`) and the heads run over all steps' observations at once, only the LSTM
+    step by step; a truncated step's final observation is valued from the memory after its step."""
     steps, n = rollout.actions.shape
     finals = {t: (envs, final) for t, envs, final in rollout.truncations}
-    memory, current, following = rollout.first_memory, [], torch.zeros(steps, n)
-    for t in range(steps):
-        obs = {k: v[t] for k, v in rollout.obs.items()}
-        memory = memory * (~rollout.starts[t]).float().unsqueeze(1)
-        _, values, _, memory = network.step(obs, memory)
-        current.append(values)
-        if t in finals:
-            envs, final = finals[t]
-            following[t, envs] = network.step(final, memory[envs])[1]
-    current = torch.stack(current)
-    last_start = rollout.terminated[-1] | rollout.truncated[-1]
-    _, last_values, _, _ = network.step(rollout.last_obs, memory * (~last_start).float().unsqueeze(1))
-    shifted = torch.cat([current[1:], last_values.unsqueeze(0)])  # V(obs_{t+1}) within the episode
-    return current, torch.where(rollout.truncated, following, shifted)
-
-
-def batched_state_values(network, rollout: Rollout) -> tuple[torch.Tensor, torch.Tensor]:
-    """`recurrent_state_values` with the encoder and the heads in one pass over every step's
-    observations (they have no memory) and only the LSTM step by step."""
-    steps, n = rollout.actions.shape
-    finals = {t: (envs, final) for t, envs, final in rollout.truncations}
-    images = torch.cat([rollout.obs["image"].reshape(steps * n, *rollout.obs["image"].shape[2:]),
-                        rollout.last_obs["image"]])
-    encoded = network.trunk.encode(images).reshape(steps + 1, n, -1)
+    encoded = network.encode_steps(torch.cat([rollout.obs["image"], rollout.last_obs["image"].unsqueeze(0)]))
     memory, features, following = rollout.first_memory, [], torch.zeros(steps, n)
     for t in range(steps):
         memory = memory * (~rollout.starts[t]).float().unsqueeze(1)

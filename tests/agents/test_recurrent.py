@@ -117,11 +117,13 @@ def test_the_batched_encoder_gives_the_step_by_step_outputs_and_gradients():
             assert (mine is None) == (reference is None)
             if mine is not None:
                 torch.testing.assert_close(mine, reference, rtol=1e-4, atol=1e-5)
-        from igx.agents.rollout import batched_state_values, recurrent_state_values
+        from igx.agents.rollout import recurrent_state_values
 
         with torch.no_grad():
+            network.batched_encoder = True
+            batched = recurrent_state_values(network, rollout)
             network.batched_encoder = False
-            for mine, reference in zip(batched_state_values(network, rollout), recurrent_state_values(network, rollout)):
+            for mine, reference in zip(batched, recurrent_state_values(network, rollout)):
                 torch.testing.assert_close(mine, reference, rtol=1e-5, atol=1e-6)
         assert RecurrentActorCritic.batched_encoder  # the default
     finally:
