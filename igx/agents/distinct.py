@@ -61,20 +61,41 @@ class DistinctInputs:
         counts = torch.bincount(owner, minlength=self.seeds)
         first_of_seed = torch.cumsum(counts, 0) - counts  # index in `distinct` of each seed's first
         rank = torch.arange(len(distinct)) - first_of_seed[owner]
-        sizes = [bucket_size(int(c)) for c in counts]
-        widest = max(sizes)
-        # inputs (flat sample indices) per seed, padded with the seed's own first distinct input
-        inputs = self.firsts[distinct[first_of_seed]].unsqueeze(1).repeat(1, widest)
-        inputs[owner, rank] = self.firsts[distinct]
-        buckets, place, start = [], torch.zeros(self.seeds, dtype=torch.int64), 0
-        for size in sorted(set(sizes)):
-            seeds = [s for s in range(self.seeds) if sizes[s] == size]
-            buckets.append(Bucket(torch.tensor(seeds), inputs[seeds, :size].reshape(-1), size))
-            place[seeds] = start + torch.arange(len(seeds)) * size
-            start += len(seeds) * size
+        inputs = self.firsts[distinct]  # flat sample indices, seed-major
+        buckets, place = stack_buckets([inputs[start:start + count]
+                                        for start, count in zip(first_of_seed.tolist(), counts.tolist())])
         # each row's place in the buckets' outputs laid end to end
         gather = (place[owner] + rank)[inverse]
         return DistinctRows(buckets, self.seeds, gather, int(counts.sum()))
+
+
+def stack_buckets(inputs: list[torch.Tensor]) -> tuple[list["Bucket"], torch.Tensor]:
+    """Each seed's distinct inputs (flat sample indices; none: the seed runs nothing) padded to
+    its `bucket_size` with its own first input, the seeds of one size as one Bucket; and each
+    seed's place, the index of its first output in the buckets' outputs laid end to end."""
+    sizes = {seed: bucket_size(len(mine)) for seed, mine in enumerate(inputs) if len(mine)}
+    buckets, place, start = [], torch.zeros(len(inputs), dtype=torch.int64), 0
+    for size in sorted(set(sizes.values())):
+        seeds = [seed for seed, own in sizes.items() if own == size]
+        padded = [torch.cat([inputs[s], inputs[s][:1].expand(size - len(inputs[s]))]) for s in seeds]
+        buckets.append(Bucket(torch.tensor(seeds), torch.cat(padded), size))
+        place[seeds] = start + torch.arange(len(seeds)) * size
+        start += len(seeds) * size
+    return buckets, place
+
+
+def bucket_outputs(network, params: stacked.Params, obs: dict[str, torch.Tensor], buckets: list["Bucket"],
+                   seeds: int) -> list[tuple]:
+    """`network.stacked_outputs` of each bucket's seeds on their inputs: (logits (n, size, A),
+    values (n, size), aux logits or None) a bucket. `params` and `obs` hold all `seeds` seeds."""
+    pieces = []
+    for bucket in buckets:
+        everyone = len(bucket.seeds) == seeds  # the stack itself: no copy of the parameters
+        mine = params if everyone else {k: v.index_select(0, bucket.seeds) for k, v in params.items()}
+        picked = {k: flat_rows(v, bucket.inputs).reshape(len(bucket.seeds), bucket.size, *v.shape[2:])
+                  for k, v in obs.items()}
+        pieces.append(network.stacked_outputs(mine, picked))
+    return pieces
 
 
 @dataclass(frozen=True)
@@ -96,13 +117,7 @@ class DistinctRows:
     def outputs(self, network, params: stacked.Params, obs: dict[str, torch.Tensor]):
         """`network.stacked_outputs` on the minibatch's rows: (logits (S, B, A), values (S, B),
         aux logits or None), computed on the distinct inputs. `obs` holds (S, samples, ...)."""
-        pieces = []
-        for bucket in self.buckets:
-            everyone = len(bucket.seeds) == self.seeds  # the stack itself: no copy of the parameters
-            mine = params if everyone else {k: v.index_select(0, bucket.seeds) for k, v in params.items()}
-            picked = {k: flat_rows(v, bucket.inputs).reshape(len(bucket.seeds), bucket.size, *v.shape[2:])
-                      for k, v in obs.items()}
-            pieces.append(network.stacked_outputs(mine, picked))
+        pieces = bucket_outputs(network, params, obs, self.buckets, self.seeds)
         return tuple(self.rows([piece[i] for piece in pieces]) if pieces[0][i] is not None else None
                      for i in range(3))
 

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from igx.agents import stacked
+from igx.agents.acting import ActingTable
 from igx.agents.diagnostics import episode_metrics
 from igx.agents.collection import stack_rows
 from igx.agents.group_rollout import GroupForward, collect_stacked
@@ -156,15 +157,21 @@ def by_seed(answer: tuple, seeds: int) -> tuple:
 
 
 class GroupAnswer(GroupForward):
-    """Answers a group's collection: stackable networks in one stacked pass for all seeds (a
-    seed's own stack of one for its few truncated envs); recurrent networks' coroutine requests
-    seed by seed. Parameters are stacked once per update (nothing learns while the group
-    collects), in bf16 runs with their Linear layers cast to bf16 once (`stacked.for_acting`)."""
+    """Answers a group's collection: stackable networks in one stacked pass for all seeds, once
+    per seed and distinct input of the collection (`igx.agents.acting`; a seed's own stack of one
+    for its few truncated envs); recurrent networks' coroutine requests seed by seed. Parameters
+    are stacked once per update (nothing learns while the group collects), in bf16 runs with
+    their Linear layers cast to bf16 once (`stacked.for_acting`)."""
+
+    # stackable networks run once per seed and distinct input of a collection; off, on every row
+    # of every step (the A/B of `igx bench`, and the plain-loop tests of the collection's records)
+    by_distinct_input = True
 
     def __init__(self, trainers: list[Trainer]):
         self.trainers = trainers
         self.precision = trainers[0].settings.precision
         self.stacks: dict[str, stacked.Params] = {}
+        self.tables: dict[str, ActingTable] = {}
 
     def params(self, network: str) -> stacked.Params:
         if network not in self.stacks:
@@ -178,7 +185,12 @@ class GroupAnswer(GroupForward):
         return {i: self.trainers[i].networks[r.network].step(r.obs, r.memory) for i, r in requests.items()}
 
     def all(self, network, obs):
-        return self.outputs(network, self.params(network), obs)
+        if not self.by_distinct_input:
+            return self.outputs(network, self.params(network), obs)
+        if network not in self.tables:
+            self.tables[network] = ActingTable(self.trainers[0].networks[network], self.params(network),
+                                               self.precision)
+        return self.tables[network].outputs(obs)
 
     def one(self, seed, network, obs):
         params = {k: v[seed:seed + 1] for k, v in self.params(network).items()}

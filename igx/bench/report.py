@@ -130,16 +130,19 @@ def trained_section(summary: dict) -> list[str]:
     if not trained:
         return []
     lines = ["", "PPO group on rollouts of policies trained this far (one run trained in this invocation)",
-             f"  {'map':<14} {'frames':>9} {'distinct/mb':>11} {'distinct fps':>13} {'every-row fps':>14} "
-             f"{'A/B':>6} {'eval s':>7}"]
+             "  (both: minibatches and acting once per distinct input; no table: acting on every row; "
+             "neither: every row everywhere)",
+             f"  {'map':<14} {'frames':>9} {'distinct/mb':>11} {'both fps':>9} {'no table':>9} {'neither':>9} "
+             f"{'table':>6} {'both':>6} {'eval s':>7}"]
     for env_id, entry in trained.items():
         for p in entry["points"]:
             lines.append(f"  {env_id:<14} {p['frames']:>9,} {p['distinct_inputs_per_minibatch']:>7.1f}/{p['minibatch_size']:<3} "
-                         f"{p['distinct_inputs_fps']:>13,.0f} {p['every_row_fps']:>14,.0f} "
-                         f"{p['distinct_inputs_speedup']:>5.2f}x {p['evaluation_s']:>7.2f}")
+                         f"{p['distinct_inputs_fps']:>9,.0f} {p['acting_every_row_fps']:>9,.0f} {p['every_row_fps']:>9,.0f} "
+                         f"{p['acting_table_speedup']:>5.2f}x {p['distinct_inputs_speedup']:>5.2f}x {p['evaluation_s']:>7.2f}")
         average = entry["run_average_fps"]
         lines.append(f"  {env_id:<14} over a run: {average['distinct_inputs']:,.0f} frames/s "
-                     f"({average['every_row']:,.0f} without the distinct-input pass), {entry['seeds']} seeds")
+                     f"({average['acting_every_row']:,.0f} without the acting table, {average['every_row']:,.0f} "
+                     f"with neither), {entry['seeds']} seeds")
     cut = summary.get("slice_projection") or {}
     if cut:
         lines.append(f"  projected `{cut['command']}`: {cut['projected_wall_s'] / 60:.1f} min "

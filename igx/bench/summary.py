@@ -111,8 +111,9 @@ def measured_algorithm_speeds(results: dict[str, dict]) -> dict[str, float]:
 
 
 def trained_summary(results: dict[str, dict]) -> dict:
-    """Per map: the group's frames/s at each training point with and without the distinct-input
-    pass, its distinct inputs per minibatch, and the frames/s averaged over a run."""
+    """Per map: the group's frames/s at each training point with both distinct-input levers, with
+    the minibatches' only (no acting table) and with neither, its distinct inputs per minibatch,
+    and the frames/s averaged over a run."""
     from igx.agents.config import TRAINING_DEFAULTS
     from igx.bench.trained import MODES, evaluation_seconds, run_average
 
@@ -124,6 +125,7 @@ def trained_summary(results: dict[str, dict]) -> dict:
         points = [{"frames": p["frames"], "distinct_inputs_per_minibatch": p["distinct_inputs_per_minibatch"],
                    "minibatch_size": p["minibatch_size"], **{f"{mode}_fps": p[mode]["median"] for mode in MODES},
                    "distinct_inputs_speedup": finite_ratio(p["distinct_inputs"]["median"], p["every_row"]["median"]),
+                   "acting_table_speedup": finite_ratio(p["distinct_inputs"]["median"], p["acting_every_row"]["median"]),
                    "evaluation_s": min(p["evaluation_s"]), "evaluation_episode_length": p["evaluation_episode_length"]}
                   for p in result["points"]]
         summary[result["env_id"]] = {

@@ -5,9 +5,11 @@ first updates of fresh networks would overstate what computing each distinct inp
 (`igx.agents.distinct`) buys over a whole run, whose later policies see more of the map. Here one
 run of `algo` trains from scratch to each point of `frames_points` (the bench trains it itself,
 in the same invocation); at each point a group of `seeds` trainers takes the trained networks and
-Adam state (each keeping its own environments and generators) and its updates are timed, with
-the distinct-input pass and without it (the lever's A/B on the same rollouts' policies), beside
-the distinct inputs a minibatch holds and the cost of one evaluation of the trained policy.
+Adam state (each keeping its own environments and generators) and its updates are timed with
+both distinct-input levers (minibatches, `igx.agents.distinct`, and the collection's acting
+table, `igx.agents.acting`), with the minibatches' only, and with neither: each lever's A/B on
+the same policies, beside the distinct inputs a minibatch holds and the cost of one evaluation of
+the trained policy.
 `run_average` turns the points into the frames/s a run sees on average (the projection's).
 """
 
@@ -20,7 +22,8 @@ import torch
 from igx.bench.timing import timed_calls, timed_windows
 from igx.bench.training import build_trainers, lockstep_update
 
-MODES = {"distinct_inputs": True, "every_row": False}
+# mode -> (minibatches once per distinct input, the collection's acting table)
+MODES = {"distinct_inputs": (True, True), "acting_every_row": (True, False), "every_row": (False, False)}
 
 
 def adopt(group: list, trained) -> None:
@@ -56,6 +59,7 @@ def distinct_per_minibatch(group: list, samples: int = 8) -> float:
 
 def measure_point(trained, algo: str, env_id: str, seeds: int, seconds: float, repeats: int,
                   precision: str) -> dict:
+    from igx.agents.group import GroupAnswer
     from igx.agents.optimise import StackedLearner
 
     # a budget far past the trained run's frames: the group adopting a finished run still trains, however
@@ -65,11 +69,11 @@ def measure_point(trained, algo: str, env_id: str, seeds: int, seconds: float, r
     point = {"frames": trained.frames, "distinct_inputs_per_minibatch": distinct_per_minibatch(group),
              "minibatch_size": group[0].settings.minibatch_size}
     try:
-        for mode, on in MODES.items():
-            StackedLearner.by_distinct_input = on
+        for mode, (minibatches, acting) in MODES.items():
+            StackedLearner.by_distinct_input, GroupAnswer.by_distinct_input = minibatches, acting
             point[mode] = timed_windows(lambda: lockstep_update(group), seconds, repeats)
     finally:
-        StackedLearner.by_distinct_input = True
+        StackedLearner.by_distinct_input = GroupAnswer.by_distinct_input = True
     point["evaluation_s"] = timed_calls(trained.evaluate, 1)
     point["evaluation_episode_length"] = trained.evaluate().episode_length_mean
     return point
@@ -78,7 +82,7 @@ def measure_point(trained, algo: str, env_id: str, seeds: int, seconds: float, r
 def measure_trained_group(algo: str, env_id: str, seeds: int, frames_points: list[int], seconds: float,
                           repeats: int, precision: str = "fp32", budget: int | None = None) -> dict:
     """Frames/s of a `seeds`-seed group at frame 0 and at each of `frames_points` of one run's
-    training (with and without the distinct-input pass), and the training it took to get there.
+    training (in each of MODES), and the training it took to get there.
     `budget`: the trained run's frame budget (default the paper's; its last point is its end)."""
     trained = build_trainers(algo, 1, precision, env_id, frames=budget)[0]
     points, training_s = [], 0.0

@@ -7,7 +7,9 @@ observations; it shares no code with the collection it checks. The group's (S, N
 recurrent networks) must give exactly its rollout, field by field, dtype and bit, and leave the
 collector, its data policy, its env and the seed's generator in exactly the state it leaves, for
 every data policy (learner, expert, ELF's switch) and with episodes truncated at the time limit
-inside the rollout.
+inside the rollout. The stacked pass runs on every row here (`GroupAnswer.by_distinct_input`
+off): what is checked is the loop's bookkeeping against outputs computed the plain loop's way;
+the acting table that computes them once per distinct input is tests/agents/test_acting.py's.
 """
 
 from __future__ import annotations
@@ -24,6 +26,12 @@ from igx.agents.config import resolve
 from igx.agents.group import GroupAnswer, GroupEnvs, collect_stacked, drive_collections
 from igx.agents.rollout import Rollout
 from igx.agents.trainer import Trainer
+
+@pytest.fixture(autouse=True)
+def every_row(monkeypatch):
+    """The stacked pass on every row of every step, as the plain loop's `stack_of_one` computes it."""
+    monkeypatch.setattr(GroupAnswer, "by_distinct_input", False)
+
 
 # single_branch ends episodes at 98 steps, so 128 steps a rollout cross the time limit
 SMALL = {"num_envs": 6, "steps_per_env": 128, "eval_episodes": 8}

@@ -184,7 +184,8 @@ def test_a_runs_average_speed_integrates_seconds_per_frame_between_the_points():
     from igx.bench.trained import evaluation_seconds, mean_over_run, run_average
 
     def point(frames, fps, evaluation):
-        return {"frames": frames, "distinct_inputs": {"median": fps}, "every_row": {"median": fps / 2},
+        return {"frames": frames, "distinct_inputs": {"median": fps}, "acting_every_row": {"median": fps / 1.5},
+                "every_row": {"median": fps / 2},
                 "evaluation_s": [evaluation]}
 
     points = [point(0, 1000.0, 1.0), point(100, 500.0, 3.0)]
@@ -197,7 +198,7 @@ def test_a_runs_average_speed_integrates_seconds_per_frame_between_the_points():
     assert mean_over_run([(50, 4.0)], 100) == pytest.approx(4.0)
 
 
-def test_the_trained_group_is_measured_at_each_point_with_and_without_the_distinct_pass():
+def test_the_trained_group_is_measured_at_each_point_with_and_without_each_distinct_lever():
     from igx.bench.trained import measure_trained_group
 
     # the last point is the trained run's end (its budget), as 2^20 is in the full bench: the group
@@ -206,7 +207,7 @@ def test_the_trained_group_is_measured_at_each_point_with_and_without_the_distin
                                    budget=4096)
     assert [p["frames"] for p in result["points"]] == [0, 4096]
     for p in result["points"]:
-        assert positive_finite(p["distinct_inputs"]["median"]) and positive_finite(p["every_row"]["median"])
+        assert all(positive_finite(p[mode]["median"]) for mode in ("distinct_inputs", "acting_every_row", "every_row"))
         assert 1 <= p["distinct_inputs_per_minibatch"] < p["minibatch_size"]  # a rollout repeats its views
         assert positive_finite(min(p["evaluation_s"]))
     assert result["training_one_run_s"] > 0

@@ -1,0 +1,84 @@
+"""A collection's acting pass computed once per seed and distinct input (feed-forward networks).
+
+Nothing learns while a group collects, so a feed-forward network's outputs on an input are the
+same at every step of a collection; and a Minigrid collection shows few distinct inputs (a 3x3
+view and a remembered colour): a 16-env, 128-step rollout of a fresh network a few dozen, of a
+trained one a few hundred, against 2,048 rows. `ActingTable` keeps each seed's outputs by input
+key (the network's own `input_keys`: equal exactly where the inputs are) and runs the network only
+on inputs that seed has not met yet in this collection.
+
+Rounding must not depend on the group (docs/design.md "The group invariant"): a seed's new inputs
+are padded to its own bucket and run with the seeds of the same bucket as one stack, exactly as
+the minibatches' distinct pass does (`igx.agents.distinct.stack_buckets`), so each output is
+computed in shapes that its own seed's data decides. tests/agents/test_acting.py checks the table
+against the full pass (each row its own seed's output of its own input, to rounding) and
+tests/agents/test_together.py trains a seed alone and in a group bit for bit with it on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from igx.agents import stacked
+from igx.agents.distinct import bucket_outputs, stack_buckets
+
+
+class ActingTable:
+    """One network's acting outputs over one collection: (logits, values) per seed and input key,
+    in fp32, computed where a seed meets an input for the first time."""
+
+    def __init__(self, network, params: stacked.Params, precision: str):
+        self.network, self.params, self.precision = network, params, precision
+        self.slots: list[dict[int, int]] | None = None  # per seed: input key -> row of the table
+        self.logits = self.values = None
+
+    def outputs(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(logits (S, N, A), values (S, N)) of each seed's network on its rows of obs (S, N, ...)."""
+        seeds, rows = next(iter(obs.values())).shape[:2]
+        flat = {k: v.reshape(seeds * rows, *v.shape[2:]) for k, v in obs.items()}
+        keys = self.network.input_keys({k: v.numpy() for k, v in flat.items()}).reshape(seeds, rows)
+        if self.slots is None:
+            self.slots = [{} for _ in range(seeds)]
+        slots, fresh = self.look_up(keys)
+        if any(len(mine) for mine in fresh):
+            self.add(obs, fresh)
+        where = torch.from_numpy(slots.reshape(-1))
+        return (self.logits.index_select(0, where).reshape(seeds, rows, -1),
+                self.values.index_select(0, where).reshape(seeds, rows))
+
+    def look_up(self, keys: np.ndarray) -> tuple[np.ndarray, list[torch.Tensor]]:
+        """Each row's table row, new inputs given the next rows in seed order; and each seed's
+        new inputs as flat row indices s * N + row (the first row showing each)."""
+        seeds, rows = keys.shape
+        slots, fresh, next_slot = np.empty((seeds, rows), dtype=np.int64), [], self.size()
+        for seed, (known, mine) in enumerate(zip(self.slots, keys.tolist())):
+            new = []
+            for row, key in enumerate(mine):
+                slot = known.get(key)
+                if slot is None:
+                    slot = known[key] = next_slot
+                    next_slot += 1
+                    new.append(seed * rows + row)
+                slots[seed, row] = slot
+            fresh.append(torch.tensor(new, dtype=torch.int64))
+        return slots, fresh
+
+    def add(self, obs: dict[str, torch.Tensor], fresh: list[torch.Tensor]) -> None:
+        """Compute the seeds' new inputs in their buckets and append them to the table in seed
+        order (the order `look_up` gave them their rows)."""
+        seeds = len(fresh)
+        buckets, place = stack_buckets(fresh)
+        with stacked.precision_context(self.precision):
+            pieces = bucket_outputs(self.network, self.params, obs, buckets, seeds)
+        logits = torch.cat([piece[0].float().reshape(-1, piece[0].shape[-1]) for piece in pieces])
+        values = torch.cat([piece[1].float().reshape(-1) for piece in pieces])
+        order = torch.cat([place[seed] + torch.arange(len(mine)) for seed, mine in enumerate(fresh)])
+        new_logits, new_values = logits.index_select(0, order), values.index_select(0, order)
+        if self.logits is None:
+            self.logits, self.values = new_logits, new_values
+        else:
+            self.logits, self.values = torch.cat([self.logits, new_logits]), torch.cat([self.values, new_values])
+
+    def size(self) -> int:
+        return 0 if self.values is None else len(self.values)
