@@ -89,6 +89,7 @@ def collect_group(trainers: list[Trainer], active: list[list[StreamState]]) -> l
     return rollouts
 
 
+@torch.no_grad()  # the answers are computed here, outside the coroutines' own no_grad
 def drive_collections(collections: list, answer, envs: "GroupEnvs") -> list:
     """Run collection coroutines side by side: forward requests are answered a round at a time,
     env steps once every collection asks for one."""

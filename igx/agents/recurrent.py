@@ -13,6 +13,10 @@ import torch
 from torch import nn
 
 FEATURES = 512
+# images a batched encoder pass takes at once: a minibatch's (256 rows) in one, a whole rollout's
+# value pass (129 x 16 images) in chunks, whose activations (about 50 KiB an image in fp32, and
+# their ReLUs beside them) would otherwise be a worker's peak memory
+ENCODER_ROWS = 256
 
 
 def mlp_head(out: int) -> nn.Sequential:
@@ -76,12 +80,14 @@ class RecurrentActorCritic(nn.Module):
         return self.policy_head(features), self.value_head(features).squeeze(-1), aux
 
     def encode_steps(self, images: torch.Tensor) -> torch.Tensor:
-        """The encoder over R steps of C images (R, C, ...) -> (R, C, FEATURES): in one pass
-        (`batched_encoder`), or step by step (what igx bench compares it with)."""
+        """The encoder over R steps of C images (R, C, ...) -> (R, C, FEATURES): in passes of at
+        most ENCODER_ROWS images (`batched_encoder`), or step by step (what igx bench compares
+        it with)."""
         steps, count = images.shape[:2]
-        if self.batched_encoder:
-            return self.trunk.encode(images.reshape(steps * count, *images.shape[2:])).reshape(steps, count, -1)
-        return torch.stack([self.trunk.encode(step) for step in images])
+        if not self.batched_encoder:
+            return torch.stack([self.trunk.encode(step) for step in images])
+        flat = images.reshape(steps * count, *images.shape[2:])
+        return torch.cat([self.trunk.encode(part) for part in flat.split(ENCODER_ROWS)]).reshape(steps, count, -1)
 
     def sequence_outputs(self, images: torch.Tensor, memory: torch.Tensor, keep: torch.Tensor):
         """(logits, values, aux) over R steps of C sequences, time-major rows (R*C, ...): the

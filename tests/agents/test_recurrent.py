@@ -93,10 +93,33 @@ def test_resume_is_exact_on_vizdoom(algo):
             trainer.close()
 
 
-def test_the_batched_encoder_gives_the_step_by_step_outputs_and_gradients():
+def test_a_recurrent_collection_acts_without_autograd(monkeypatch):
+    """The coroutines' forwards are answered outside the coroutines (`drive_collections`): with
+    autograd on there, every step's graph (conv activations, ~2 MiB a step) stayed alive with
+    the records, a third of a ViZDoom worker's peak memory."""
+    from igx.agents import group
+
+    modes = []
+    answer = group.GroupAnswer.__call__
+    monkeypatch.setattr(group.GroupAnswer, "__call__", lambda self, requests: (modes.append(torch.is_grad_enabled()),
+                                                                               answer(self, requests))[1])
+    trainer = Trainer(tiny("elf"), 0)
+    try:
+        rollouts = collect_group([trainer], [trainer.active_streams()])[0]
+    finally:
+        trainer.close()
+    assert modes and not any(modes)
+    assert not any(r.values.requires_grad or r.log_probs.requires_grad for r in rollouts)
+
+
+def test_the_batched_encoder_gives_the_step_by_step_outputs_and_gradients(monkeypatch):
     """Sequences run their encoder and heads once over the batch and the LSTM step by step: the
     same function and gradient as `step` called per time step, to rounding; so are the values of
-    the value pass."""
+    the value pass, whose encoder runs in chunks of ENCODER_ROWS images (5 here: chunks that cut
+    a step's images apart)."""
+    from igx.agents import recurrent
+
+    monkeypatch.setattr(recurrent, "ENCODER_ROWS", 5)
     trainer = Trainer(tiny("ppo"), 0)
     try:
         network = trainer.networks["policy"]
