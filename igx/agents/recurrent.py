@@ -12,6 +12,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from igx.agents.sequence_lstm import lstm_sequence
+
 FEATURES = 512
 # images a batched encoder pass takes at once: a minibatch's (256 rows) in one, a whole rollout's
 # value pass (129 x 16 images) in chunks, whose activations (about 50 KiB an image in fp32, and
@@ -57,6 +59,9 @@ class RecurrentActorCritic(nn.Module):
     # updates and value passes run the encoder once over all of a batch's steps, the LSTM step by
     # step (`encode_steps`); off only to measure what that buys (igx bench --vizdoom)
     batched_encoder = True
+    # updates run the LSTM over a sequence batch with one product per weight gradient
+    # (`igx.agents.sequence_lstm`); off, the LSTMCell step by step (igx bench --vizdoom's A/B)
+    sequence_lstm = True
     memory_size = 2 * FEATURES
 
     def __init__(self, num_actions: int, trunk: VizdoomTrunk | None = None, aux_policy: bool = False):
@@ -92,10 +97,14 @@ class RecurrentActorCritic(nn.Module):
     def sequence_outputs(self, images: torch.Tensor, memory: torch.Tensor, keep: torch.Tensor):
         """(logits, values, aux) over R steps of C sequences, time-major rows (R*C, ...): the
         encoder (`encode_steps`) and the heads over all R*C rows, the LSTM step by step from
-        `memory` (C, M), which `keep` (R*C, 1) zeroes where a step begins an episode. The same
-        function as R calls of `step`, in far fewer and larger products."""
+        `memory` (C, M), which `keep` (R*C, 1) zeroes where a step begins an episode, its weight
+        gradients one product each (`sequence_lstm`). The same function as R calls of `step`, in
+        far fewer and larger products."""
         steps, count = keep.shape[0] // memory.shape[0], memory.shape[0]
         encoded = self.encode_steps(images.reshape(steps, count, *images.shape[1:]))
+        if self.sequence_lstm:
+            features, _ = lstm_sequence(self.trunk.memory_cell, encoded, memory, keep.reshape(steps, count, 1))
+            return self.heads(features.reshape(steps * count, -1))
         features = []
         for j in range(steps):
             if j:

@@ -1,0 +1,70 @@
+"""An LSTMCell run over R steps of a sequence batch, its weight gradients as one product each.
+
+Run step by step under autograd, an `nn.LSTMCell` adds each step's weight gradients, two
+(2048 x 512) outer products of a 4-sequence batch, into the weights' gradients: 128 products a
+ViZDoom minibatch, each writing 4 MiB for K = 4 terms, two thirds of a ViZDoom update's time
+(`igx bench --vizdoom`). The same function is computed here with
+- the input projection x_t W_ih^T + b_ih + b_hh of every step in one product before the loop
+  (its weight gradient then is one product over all steps, by autograd), and
+- the recurrent product h_{t-1} W_hh^T in the loop with W_hh detached, so that autograd carries
+  the gradients through h but adds nothing to W_hh per step; `_RecurrentWeightGradient` gives W_hh
+  its gradient, sum_t g_t^T h_{t-1} with g_t the gates' gradient, as one product in backward.
+The gate arithmetic is LSTMCell's (gates i, f, g, o); outputs and gradients agree with the
+step-by-step cell to rounding (tests/agents/test_sequence_lstm.py).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class _Inputs:
+    """The h_{t-1} the loop fed to the recurrent product, filled in by the loop, read in backward."""
+
+    def __init__(self):
+        self.rows: list[torch.Tensor] = []
+
+
+class _RecurrentWeightGradient(torch.autograd.Function):
+    """The identity on the gates' input projections; its backward, which receives the gates'
+    gradient g (R*C, 4H), also returns W_hh's: g^T (h_{t-1} of every step)."""
+
+    @staticmethod
+    def forward(ctx, projected: torch.Tensor, weight_hh: torch.Tensor, inputs: _Inputs) -> torch.Tensor:
+        ctx.inputs, ctx.weight_dtype = inputs, weight_hh.dtype
+        return projected.view_as(projected)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        previous = torch.cat(ctx.inputs.rows)  # (R*C, H), time-major as grad's rows
+        # in W_hh's own dtype (fp32): under autocast the gates' gradient may be bf16
+        weight_grad = grad.reshape(-1, grad.shape[-1]).t().to(ctx.weight_dtype).mm(previous.to(ctx.weight_dtype))
+        return grad, weight_grad, None
+
+
+def lstm_sequence(cell: nn.LSTMCell, encoded: torch.Tensor, memory: torch.Tensor,
+                  keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """`cell` over R steps: encoded (R, C, in), memory (C, 2H) = [h, c] fed with step 0, keep
+    (R, C, 1) zeroing the memory where a step (after the first) begins an episode. Returns the
+    features h_t (R, C, H) and the memory after the last step."""
+    steps, count = encoded.shape[:2]
+    hidden = cell.hidden_size
+    projected = torch.addmm(cell.bias_ih + cell.bias_hh, encoded.reshape(steps * count, -1), cell.weight_ih.t())
+    fed = _Inputs()
+    projected = _RecurrentWeightGradient.apply(projected, cell.weight_hh, fed).reshape(steps, count, -1)
+    recurrent = cell.weight_hh.detach().t()
+    if torch.is_autocast_enabled("cpu"):  # cast once: autocast would cast this non-leaf at every step
+        recurrent = recurrent.to(torch.get_autocast_dtype("cpu"))
+    h, c = memory[:, :hidden], memory[:, hidden:]
+    features = []
+    for j in range(steps):
+        if j:
+            h, c = h * keep[j], c * keep[j]
+        fed.rows.append(h.detach())  # no grad_fn: a graph tensor held by the node would be a cycle, never freed
+        gates = torch.addmm(projected[j], h, recurrent)
+        i, f, g, o = gates.chunk(4, dim=1)
+        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+        h = torch.sigmoid(o) * torch.tanh(c)
+        features.append(h)
+    return torch.stack(features), torch.cat([h, c], dim=1)
