@@ -182,8 +182,14 @@ class GroupAnswer(GroupForward):
         return self.stacks[network]
 
     def __call__(self, requests: dict) -> dict:
-        """Coroutine requests (recurrent networks): each seed's own network, with its memory."""
-        return {i: self.trainers[i].networks[r.network].step(r.obs, r.memory) for i, r in requests.items()}
+        """Coroutine requests (recurrent networks): each seed's own network, with its memory; in
+        bf16 runs its products in bf16, the answers (the memory included) in fp32."""
+        answers = {}
+        for i, r in requests.items():
+            with stacked.precision_context(self.precision):
+                outputs = self.trainers[i].networks[r.network].step(r.obs, r.memory)
+            answers[i] = tuple(out.float() if out is not None else None for out in outputs)
+        return answers
 
     def all(self, network, obs):
         if not self.by_distinct_input:

@@ -188,15 +188,23 @@ class NetworkLearner:
         self.records = {name: flat(t) for name, t in minibatch_records(batch.rollout, batch.advantages,
                                                                       batch.returns).items()}
         self.clip_eps, self.max_grad_norm = settings.clip_eps, settings.max_grad_norm
+        self.precision = settings.precision
         self.batches = make_batches(self.network, batch.rollout, settings.minibatch_size, settings.recurrence)
 
     def minibatches(self) -> Iterator[torch.Tensor]:
         return self.batches.index_sets(self.generator)
 
     def view(self, rows: torch.Tensor) -> MinibatchView:
-        logits, values, aux_logits = self.batches.outputs(self.network, self.obs, rows)
+        logits, values, aux_logits = self.outputs(self.network, rows)
         return MinibatchView(logits=logits, values=values, aux_logits=aux_logits, clip_eps=self.clip_eps,
                              peer=self.peer_outputs(rows), **{k: v[rows] for k, v in self.records.items()})
+
+    def outputs(self, network, rows: torch.Tensor):
+        """(logits, values, aux or None) of `network` on the minibatch, its products in the run's
+        precision, the outputs fp32 (the loss terms' arithmetic)."""
+        with stacked.precision_context(self.precision):
+            outputs = self.batches.outputs(network, self.obs, rows)
+        return tuple(out.float() if out is not None else None for out in outputs)
 
     def peer_outputs(self, rows: torch.Tensor):
         """The peer network's (logits, values) on the same rows (recurrent: over the same
@@ -206,7 +214,7 @@ class NetworkLearner:
 
         def outputs():
             with torch.no_grad():
-                return self.batches.outputs(self.peer, self.obs, rows)[:2]
+                return self.outputs(self.peer, rows)[:2]
 
         return once(outputs)
 

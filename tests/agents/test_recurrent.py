@@ -151,3 +151,25 @@ def test_the_batched_encoder_gives_the_step_by_step_outputs_and_gradients(monkey
         assert RecurrentActorCritic.batched_encoder  # the default
     finally:
         trainer.close()
+
+
+def test_bf16_runs_the_recurrent_products_in_bf16():
+    """`--precision bf16` on ViZDoom: acting and updates in bf16 (it once trained in fp32 without a
+    word), the answers and the memory kept in fp32."""
+    fp32, bf16 = Trainer(tiny("ppo"), 0), Trainer(tiny("ppo", precision="bf16"), 0)
+    try:
+        assert all(torch.equal(p, q) for p, q in zip(fp32.networks["policy"].parameters(),
+                                                     bf16.networks["policy"].parameters()))
+        exact = collect_group([fp32], [fp32.active_streams()])[0][0]
+        rounded = collect_group([bf16], [bf16.active_streams()])[0][0]
+        assert rounded.values.dtype == rounded.memory.dtype == torch.float32
+        # the same network on the same first observations: bf16's rounding only
+        assert not torch.equal(rounded.values[0], exact.values[0])
+        torch.testing.assert_close(rounded.values[0], exact.values[0], atol=0.05, rtol=0.05)
+        before = [p.clone() for p in bf16.networks["policy"].parameters()]
+        metrics = update_group([bf16])[0]
+        assert all(math.isfinite(v) for v in metrics.values())
+        assert any(not torch.equal(p, q) for p, q in zip(before, bf16.networks["policy"].parameters()))
+    finally:
+        fp32.close()
+        bf16.close()
