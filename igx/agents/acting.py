@@ -7,8 +7,9 @@ trained one a few hundred, against 2,048 rows. `ActingTable` keeps each seed's o
 key (the network's own `input_keys`: equal exactly where the inputs are) and runs the network only
 on inputs that seed has not met yet in this collection.
 
-Rounding must not depend on the group (docs/design.md "The group invariant"): a seed's new inputs
-are padded to its own bucket and run with the seeds of the same bucket as one stack, exactly as
+Rounding must not depend on the group (docs/design.md "The group invariant: results do not depend
+on how a run is trained"; docs/decisions.md "A collection acts once per seed and distinct input"):
+a seed's new inputs are padded to its own bucket and run with the seeds of the same bucket as one stack, exactly as
 the minibatches' distinct pass does (`igx.agents.distinct.stack_buckets`), so each output is
 computed in shapes that its own seed's data decides. tests/agents/test_acting.py checks the table
 against the full pass (each row its own seed's output of its own input, to rounding) and

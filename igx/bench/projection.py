@@ -117,6 +117,7 @@ def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
             f"batch_seeds_{SEEDS} and best: training time scaled by the measured speed of {SEEDS} PPO seeds "
             "trained together in one process (best: the fastest precision measured) relative to one fp32 run, "
             "for every algorithm alike; where the bench measured trained policies (trained_policies), the "
-            f"fp32 {SEEDS}-seed speed is their run average over late_explore and open, for every map",
+            f"fp32 {SEEDS}-seed speed is their run average over late_explore and open, for every map, and the "
+            f"bf16 {SEEDS}-seed speed that times its measured ratio to the fp32 group on fresh policies",
         ],
     }

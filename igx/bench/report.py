@@ -189,8 +189,11 @@ def render_vizdoom(summary: dict) -> str:
         f"  env steps/s per core, {doom['env_engines']} engines:  {doom['env_steps_per_s_per_core']:,.0f}",
         f"  ELF training, one worker:               {doom['elf_one_worker_fps']:,.1f} frames/s "
         f"(one update = {doom['elf_frames_per_update']:,} frames; a 2^21-frame run: {doom['hours_per_run_one_worker']:,.1f} h)",
-        f"  ELF training, encoder step by step:    {doom['elf_one_worker_fps_encoder_step_by_step']:,.1f} frames/s "
-        f"(the batched encoder: {doom['batched_encoder_speedup']:.2f}x)",
+        *[f"  ELF training, {lever['undone']}: {lever['fps_without']:,.1f} frames/s "
+          f"(the lever {name}: {lever['speedup']:.2f}x)" for name, lever in doom["levers"].items()],
+        *([f"  ELF training, bf16:                     {doom['elf_one_worker_fps_bf16']:,.1f} frames/s "
+           f"({doom['bf16_speedup']:.2f}x fp32's; a 2^21-frame run: {doom['hours_per_run_one_worker_bf16']:,.1f} h)"]
+          if "elf_one_worker_fps_bf16" in doom else []),
         f"  ELF training, {doom['elf_workers']} workers side by side:   {doom['elf_workers_fps_total']:,.1f} frames/s "
         f"in all ({each} each, cores {doom['elf_workers_cores']})",
         f"  peak RSS: {doom['peak_rss_mb']['one_worker']:.0f} MiB one worker; "

@@ -167,21 +167,34 @@ def options_json(options: BenchOptions) -> dict:
 VIZDOOM_ENV = "monster_room_1"
 
 
+# The ViZDoom levers' A/Bs: ELF with one lever undone, against "vizdoom/elf" (all of them on).
+# label -> (what is undone, measurement params); bf16 is measured where the CPU has bf16 units.
+VIZDOOM_LEVERS = {
+    "batched_encoder": ("the encoder step by step in the updates", {"switched_off": ["batched_encoder"]}),
+    "sequence_lstm": ("the LSTMCell step by step in the updates", {"switched_off": ["sequence_lstm"]}),
+}
+
+
 def vizdoom_plan(options: BenchOptions) -> list[Measurement]:
-    """ViZDoom's figures: env steps/s per core, and ELF training frames/s with one and with two
-    workers. One ELF update is 4,096 frames of recurrent training, about a minute or two on a
-    CPU core, so a window is one update and there is no warm-up update."""
+    """ViZDoom's figures: env steps/s per core, ELF training frames/s with every lever on, with
+    each lever undone in turn (and in bf16 where the CPU has bf16 units), and with two workers.
+    One ELF update is 4,096 frames of recurrent training, several seconds to a minute on a CPU
+    core, so a window is one update and there is no warm-up update."""
     window = {"seconds": 0.0 if options.quick else options.seconds, "repeats": 1, "burn_in": 0,
               "warm_up_update": False}
-    return [
+    elf = {"algo": "elf", "seeds": 1, "env_id": VIZDOOM_ENV, **window}
+    plan = [
         Measurement("vizdoom/env_steps", "vizdoom_env_steps",
                     {"env_id": VIZDOOM_ENV, "n": 16, "seconds": options.env_seconds * 2}, "ViZDoom env steps/s, 16 engines"),
-        Measurement("vizdoom/elf", "vizdoom_training", {"algo": "elf", "seeds": 1, "env_id": VIZDOOM_ENV, **window},
-                    "ELF on monster_room_1, one worker"),
-        Measurement("vizdoom/elf_step_by_step", "vizdoom_training",
-                    {"algo": "elf", "seeds": 1, "env_id": VIZDOOM_ENV, **window, "batched_encoder": False},
-                    "ELF on monster_room_1, one worker, the encoder run step by step in the updates (A/B)"),
+        Measurement("vizdoom/elf", "vizdoom_training", elf, "ELF on monster_room_1, one worker"),
     ]
+    plan += [Measurement(f"vizdoom/elf_without_{lever}", "vizdoom_training", {**elf, **params},
+                         f"ELF on monster_room_1, one worker, {undone} (A/B)")
+             for lever, (undone, params) in VIZDOOM_LEVERS.items()]
+    if options.bf16:
+        plan.append(Measurement("vizdoom/elf_bf16", "vizdoom_training", {**elf, "precision": "bf16"},
+                                "ELF on monster_room_1, one worker, bf16"))
+    return plan
 
 
 def run_children_together(measurement: Measurement, cores: list[int], timeout: float = 1800.0) -> list[dict]:
@@ -200,13 +213,13 @@ def run_children_together(measurement: Measurement, cores: list[int], timeout: f
 
 def run_vizdoom(options: BenchOptions, progress: Callable[[str], None] = lambda _: None) -> dict[str, dict]:
     """ViZDoom's measurements: one worker pinned to the bench core, then one per usable core at once."""
-    env_steps, one, step_by_step = vizdoom_plan(options)
-    cores = usable_cores()[:2]
-    progress(f"[1/4] {env_steps.title}")
-    results = {env_steps.label: run_child(env_steps, options.core, timeout=1800.0)}
-    for index, measurement in enumerate((one, step_by_step), start=2):
-        progress(f"[{index}/4] {measurement.title}")
+    plan = vizdoom_plan(options)
+    cores, total = usable_cores()[:2], len(plan) + 1
+    results = {}
+    for index, measurement in enumerate(plan, start=1):
+        progress(f"[{index}/{total}] {measurement.title}")
         results[measurement.label] = run_child(measurement, options.core, timeout=1800.0)
-    progress(f"[4/4] ELF on monster_room_1, {len(cores)} workers side by side (cores {cores})")
+    progress(f"[{total}/{total}] ELF on monster_room_1, {len(cores)} workers side by side (cores {cores})")
+    one = next(m for m in plan if m.label == "vizdoom/elf")
     results["vizdoom/elf_workers"] = {"cores": cores, "workers": run_children_together(one, cores)}
     return results

@@ -11,7 +11,7 @@ import platform
 from importlib import metadata
 
 from igx.bench import projection
-from igx.bench.runner import GROUP_SEEDS, BenchOptions, options_json, usable_cores
+from igx.bench.runner import GROUP_SEEDS, VIZDOOM_LEVERS, BenchOptions, options_json, usable_cores
 from igx.bench.timing import finite_ratio, median
 
 ELF_REFERENCE = "SB3 has no ELF: ELF's ratio is against SB3 PPO, the nearest reference point"
@@ -160,14 +160,17 @@ def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, tr
 
     speeds = projection.algorithm_speeds(measured_algorithm_speeds(results), figure2_ids())
     one_run = fps(results["ppo/igx"])
-    grouped = fps(results["ppo/igx_grouped"])
+    fresh_grouped = grouped = fps(results["ppo/igx_grouped"])
     if trained:  # the group's speed over a whole run, from trained policies' rollouts
         grouped = sum(t["run_average_fps"]["distinct_inputs"] for t in trained.values()) / len(trained)
     modes = {"fp32, one run a worker": 1.0,
              f"fp32, --batch-seeds {GROUP_SEEDS}": finite_ratio(grouped, one_run)}
     if "ppo/igx_grouped_bf16" in results:
         modes["bf16, one run a worker"] = finite_ratio(fps(results["ppo/igx_bf16"]), one_run)
-        modes[f"bf16, --batch-seeds {GROUP_SEEDS}"] = finite_ratio(fps(results["ppo/igx_grouped_bf16"]), one_run)
+        # measured on fresh policies, as fp32's fresh group: over a run, bf16's group keeps its
+        # ratio to fp32's (the trained policies are measured in fp32 only)
+        bf16_over_fp32 = finite_ratio(fps(results["ppo/igx_grouped_bf16"]), fresh_grouped)
+        modes[f"bf16, --batch-seeds {GROUP_SEEDS}"] = bf16_over_fp32 * finite_ratio(grouped, one_run)
     best = max(modes.items(), key=lambda item: item[1])
     grouped_factor = modes[f"fp32, --batch-seeds {GROUP_SEEDS}"]
     return {"algorithms_fps": speeds,
@@ -238,7 +241,8 @@ def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
 
 
 def vizdoom_summary(results: dict[str, dict], options: BenchOptions) -> dict:
-    """`igx bench --vizdoom`: env steps/s per core and ELF's training frames/s, one and two workers."""
+    """`igx bench --vizdoom`: env steps/s per core and ELF's training frames/s: one worker with
+    every lever on, each lever's A/B, bf16 (where measured), two workers side by side."""
     one, side_by_side = results["vizdoom/elf"], results["vizdoom/elf_workers"]
     per_worker = [fps(worker) for worker in side_by_side["workers"]]
     return {"vizdoom": {
@@ -247,8 +251,13 @@ def vizdoom_summary(results: dict[str, dict], options: BenchOptions) -> dict:
         "env_engines": results["vizdoom/env_steps"]["n"],
         "elf_frames_per_update": one["frames_per_update"],
         "elf_one_worker_fps": fps(one),
-        "elf_one_worker_fps_encoder_step_by_step": fps(results["vizdoom/elf_step_by_step"]),
-        "batched_encoder_speedup": finite_ratio(fps(one), fps(results["vizdoom/elf_step_by_step"])),
+        "levers": {lever: {"undone": undone, "fps_without": fps(results[f"vizdoom/elf_without_{lever}"]),
+                           "speedup": finite_ratio(fps(one), fps(results[f"vizdoom/elf_without_{lever}"]))}
+                   for lever, (undone, _) in VIZDOOM_LEVERS.items()},
+        **({"elf_one_worker_fps_bf16": fps(results["vizdoom/elf_bf16"]),
+            "bf16_speedup": finite_ratio(fps(results["vizdoom/elf_bf16"]), fps(one)),
+            "hours_per_run_one_worker_bf16": one_run_hours(results["vizdoom/elf_bf16"])}
+           if "vizdoom/elf_bf16" in results else {}),
         "elf_workers": len(per_worker), "elf_workers_cores": side_by_side["cores"],
         "elf_workers_fps_each": per_worker, "elf_workers_fps_total": sum(per_worker),
         "hours_per_run_one_worker": one_run_hours(one),

@@ -55,14 +55,17 @@ def lockstep_update(trainers: list) -> int:
 
 def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, burn_in: int,
                          precision: str = "fp32", env_id: str = BENCH_ENV, warm_up_update: bool = True,
-                         batched_encoder: bool = True) -> dict:
+                         switched_off: tuple[str, ...] = ()) -> dict:
     """Aggregate frames/s of `seeds` trainers of `algo` (1: one run) trained together in one
     process, after `burn_in` updates (or one warm-up update; none where an update takes minutes).
-    `batched_encoder` off: recurrent networks run their encoder step by step in updates and value
-    passes (the A/B of `igx.agents.recurrent.RecurrentActorCritic.batched_encoder`)."""
+    `switched_off`: recurrent networks' levers turned off, by the name of their switch on
+    `igx.agents.recurrent.RecurrentActorCritic` (`batched_encoder`, `sequence_lstm`): a lever's A/B."""
     from igx.agents.recurrent import RecurrentActorCritic
 
-    RecurrentActorCritic.batched_encoder = batched_encoder
+    for switch in switched_off:
+        if not isinstance(getattr(RecurrentActorCritic, switch, None), bool):
+            raise ValueError(f"no recurrent lever named {switch!r}")
+        setattr(RecurrentActorCritic, switch, False)  # this measuring child only
     trainers = build_trainers(algo, seeds, precision, env_id)
 
     def warm_up() -> None:
@@ -76,7 +79,7 @@ def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, bu
     for trainer in trainers:
         trainer.close()  # ViZDoom engines are child processes
     return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "fps": windows,
-            "frames_per_update": frames_per_update, "burn_in_updates": burn_in, "batched_encoder": batched_encoder}
+            "frames_per_update": frames_per_update, "burn_in_updates": burn_in, "switched_off": list(switched_off)}
 
 
 def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int, precision: str = "fp32",

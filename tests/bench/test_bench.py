@@ -117,6 +117,25 @@ def test_projection_adds_up_runs_over_jobs():
         hours["without_eval"] + 720 / 2)
 
 
+def test_the_bf16_group_over_a_run_keeps_its_measured_ratio_to_the_fp32_group():
+    """Trained policies are measured in fp32 only: the projection's bf16 group is the fp32 group's
+    run average times bf16's measured ratio to fp32 on the same fresh policies, not the fresh
+    bf16 speed (which would book bf16 the fresh policies' few distinct inputs)."""
+    from igx.bench.summary import projection_summary
+
+    measured = lambda value: {"fps": {"median": value}}  # noqa: E731
+    results = {"ppo/igx": measured(1000.0), "elf/igx": measured(500.0), "ppo/igx_grouped": measured(4000.0),
+               "ppo/igx_bf16": measured(1100.0), "ppo/igx_grouped_bf16": measured(5000.0)}
+    trained = {"late_explore": {"run_average_fps": {"distinct_inputs": 3000.0}},
+               "open": {"run_average_fps": {"distinct_inputs": 2000.0}}}
+    evaluation = {"max_steps": 162, "untrained_policy_s": 0.0, "time_limit_bound_s": 0.0}
+    hours = projection_summary(results, evaluation, 2, trained)["projection_hours"]
+    assert hours["best_mode"] == "bf16, --batch-seeds 10"
+    # fp32 group: 2500 / 1000 = 2.5x one run; bf16 group: 2.5 x (5000 / 4000) = 3.125x
+    assert hours["batch_seeds_10_without_eval"] == pytest.approx(hours["without_eval"] / 2.5)
+    assert hours["best_without_eval"] == pytest.approx(hours["without_eval"] / 3.125)
+
+
 def igx_outputs(network, obs: dict[str, np.ndarray]):
     from igx.agents.rollout import to_tensors
 
@@ -172,9 +191,13 @@ def test_vizdoom_bench_reports_env_and_elf_figures():
     doom = igx_json("bench", "--vizdoom", "--quick", "--json")["vizdoom"]
     assert doom["env_id"] == "monster_room_1" and doom["elf_frames_per_update"] == 4096
     assert positive_finite(doom["env_steps_per_s_per_core"]) and positive_finite(doom["elf_one_worker_fps"])
-    assert positive_finite(doom["elf_one_worker_fps_encoder_step_by_step"])
-    assert doom["batched_encoder_speedup"] == pytest.approx(
-        doom["elf_one_worker_fps"] / doom["elf_one_worker_fps_encoder_step_by_step"])
+    assert set(doom["levers"]) == {"batched_encoder", "sequence_lstm"}
+    for lever in doom["levers"].values():
+        assert positive_finite(lever["fps_without"])
+        assert lever["speedup"] == pytest.approx(doom["elf_one_worker_fps"] / lever["fps_without"])
+    from igx.cpu import bf16_units
+
+    assert ("elf_one_worker_fps_bf16" in doom) == bool(bf16_units())  # --precision auto
     assert len(doom["elf_workers_fps_each"]) == doom["elf_workers"] >= 1
     assert all(positive_finite(f) for f in doom["elf_workers_fps_each"])
     assert doom["elf_workers_fps_total"] == pytest.approx(sum(doom["elf_workers_fps_each"]))
