@@ -89,13 +89,26 @@ def bucket_outputs(network, params: stacked.Params, obs: dict[str, torch.Tensor]
     """`network.stacked_outputs` of each bucket's seeds on their inputs: (logits (n, size, A),
     values (n, size), aux logits or None) a bucket. `params` and `obs` hold all `seeds` seeds."""
     pieces = []
-    for bucket in buckets:
-        everyone = len(bucket.seeds) == seeds  # the stack itself: no copy of the parameters
-        mine = params if everyone else {k: v.index_select(0, bucket.seeds) for k, v in params.items()}
+    for bucket, mine in zip(buckets, bucket_parameters(params, buckets, seeds)):
         picked = {k: flat_rows(v, bucket.inputs).reshape(len(bucket.seeds), bucket.size, *v.shape[2:])
                   for k, v in obs.items()}
         pieces.append(network.stacked_outputs(mine, picked))
     return pieces
+
+
+def bucket_parameters(params: stacked.Params, buckets: list["Bucket"], seeds: int) -> list[stacked.Params]:
+    """Each bucket's stack of parameters: the buckets' seeds gathered once, in bucket order, and
+    split. Gathering each bucket's seeds on its own would, in backward, scatter every bucket's
+    gradient into a zero tensor of the whole stack and add those up; a split's backward is one
+    concatenation. Where the buckets already hold the seeds in order, the stack is split as it is."""
+    order = torch.cat([bucket.seeds for bucket in buckets])
+    in_order = len(order) == seeds and bool(torch.equal(order, torch.arange(seeds)))
+    gathered = params if in_order else {k: v.index_select(0, order) for k, v in params.items()}
+    sizes = [len(bucket.seeds) for bucket in buckets]
+    if len(sizes) == 1:
+        return [gathered]
+    split = {k: v.split(sizes) for k, v in gathered.items()}
+    return [{k: parts[i] for k, parts in split.items()} for i in range(len(buckets))]
 
 
 @dataclass(frozen=True)
