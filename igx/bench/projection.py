@@ -75,6 +75,17 @@ def evaluations_per_run(config: dict) -> int:
     return len(evaluation_frames(config))
 
 
+def checkpoints_per_run(config: dict) -> int:
+    """Checkpoints a run of `config` writes: every CHECKPOINT_EVERY_UPDATES updates and at its
+    end (`igx.agents.loop.after_update`), counted by the same rule."""
+    from igx.agents import spec
+    from igx.agents.config import CHECKPOINT_EVERY_UPDATES, frames_per_update
+
+    step = frames_per_update(spec.get_algorithm(config["algo"]), config)
+    updates = -(-config["frames"] // step)
+    return updates // CHECKPOINT_EVERY_UPDATES + (updates % CHECKPOINT_EVERY_UPDATES != 0)
+
+
 def figure2_config(algo: str) -> dict:
     """The resolved configuration of a Figure-2 Minigrid run of `algo` (the defaults)."""
     from igx.agents.config import resolve

@@ -129,7 +129,7 @@ def trained_section(summary: dict) -> list[str]:
     trained = summary.get("trained_policies") or {}
     if not trained:
         return []
-    lines = ["", "PPO group on rollouts of policies trained this far (one run trained in this invocation)",
+    lines = ["", "PPO group on rollouts of policies trained this far (the group itself trained in this invocation, each seed its own run)",
              "  (both: minibatches and acting once per distinct input; no table: acting on every row; "
              "neither: every row everywhere)",
              f"  {'map':<14} {'frames':>9} {'distinct/mb':>11} {'both fps':>9} {'no table':>9} {'neither':>9} "
@@ -146,7 +146,8 @@ def trained_section(summary: dict) -> list[str]:
     cut = summary.get("slice_projection") or {}
     if cut:
         lines.append(f"  projected `{cut['command']}`: {cut['projected_wall_s'] / 60:.1f} min "
-                     f"({cut['training_s'] / 60:.1f} training + {cut['evaluation_s'] / 60:.1f} evaluation, one worker)")
+                     f"({cut['training_s'] / 60:.1f} training + {cut['evaluation_s'] / 60:.1f} evaluation + "
+                     f"{cut['checkpoint_s'] / 60:.1f} checkpoints, one worker; not booked: {cut['not_booked']})")
     return lines
 
 

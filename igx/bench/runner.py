@@ -121,7 +121,7 @@ def trained_groups(options: BenchOptions) -> list[Measurement]:
                         {"algo": "ppo", "env_id": env_id, "seeds": seeds, "frames_points": points,
                          "seconds": options.seconds, "repeats": options.repeats},
                         f"PPO, igx, {seeds} seeds together on {env_id}, policies trained to "
-                        f"{', '.join(str(p) for p in points)} frames (with and without the distinct-input pass)")
+                        f"{', '.join(str(p) for p in points)} frames (each distinct-input lever on and off)")
             for env_id in TRAINED_ENVS]
 
 

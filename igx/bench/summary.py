@@ -115,7 +115,7 @@ def trained_summary(results: dict[str, dict]) -> dict:
     the minibatches' only (no acting table) and with neither, its distinct inputs per minibatch,
     and the frames/s averaged over a run."""
     from igx.agents.config import TRAINING_DEFAULTS
-    from igx.bench.trained import MODES, evaluation_seconds, run_average
+    from igx.bench.trained import MODES, checkpoint_cost, evaluation_seconds, run_average
 
     frames = int(TRAINING_DEFAULTS["frames"])
     summary = {}
@@ -126,12 +126,14 @@ def trained_summary(results: dict[str, dict]) -> dict:
                    "minibatch_size": p["minibatch_size"], **{f"{mode}_fps": p[mode]["median"] for mode in MODES},
                    "distinct_inputs_speedup": finite_ratio(p["distinct_inputs"]["median"], p["every_row"]["median"]),
                    "acting_table_speedup": finite_ratio(p["distinct_inputs"]["median"], p["acting_every_row"]["median"]),
-                   "evaluation_s": min(p["evaluation_s"]), "evaluation_episode_length": p["evaluation_episode_length"]}
+                   "evaluation_s": min(p["evaluation_s"]), "evaluation_episode_length": p["evaluation_episode_length"],
+                   "checkpoint_s": min(p["checkpoint_s"])}
                   for p in result["points"]]
         summary[result["env_id"]] = {
-            "seeds": result["seeds"], "points": points, "training_one_run_s": result["training_one_run_s"],
+            "seeds": result["seeds"], "points": points, "training_group_s": result["training_group_s"],
             "run_average_fps": {mode: run_average(result["points"], frames, mode) for mode in MODES},
             "run_average_evaluation_s": evaluation_seconds(result["points"], frames),
+            "run_average_checkpoint_s": checkpoint_cost(result["points"], frames),
         }
     return summary
 
@@ -148,11 +150,14 @@ def slice_projection(trained: dict) -> dict:
         return {}
     late = trained["late_explore"]
     frames, seeds = int(TRAINING_DEFAULTS["frames"]), late["seeds"]
+    config = projection.figure2_config("ppo")
     training_s = seeds * frames / late["run_average_fps"]["distinct_inputs"]
-    evaluation_s = seeds * projection.evaluations_per_run(projection.figure2_config("ppo")) * \
-        late["run_average_evaluation_s"]
+    evaluation_s = seeds * projection.evaluations_per_run(config) * late["run_average_evaluation_s"]
+    checkpoint_s = seeds * projection.checkpoints_per_run(config) * late["run_average_checkpoint_s"]
     return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds} --jobs 1", "training_s": training_s,
-            "evaluation_s": evaluation_s, "projected_wall_s": training_s + evaluation_s}
+            "evaluation_s": evaluation_s, "checkpoint_s": checkpoint_s,
+            "projected_wall_s": training_s + evaluation_s + checkpoint_s,
+            "not_booked": "the worker's start and its registry writes (metric rows, heartbeats)"}
 
 
 def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, trained: dict) -> dict:

@@ -2,20 +2,24 @@
 
 A fresh network's rollouts repeat few observations (it wanders near the start), so measuring the
 first updates of fresh networks would overstate what computing each distinct input once
-(`igx.agents.distinct`) buys over a whole run, whose later policies see more of the map. Here one
-run of `algo` trains from scratch to each point of `frames_points` (the bench trains it itself,
-in the same invocation); at each point a group of `seeds` trainers takes the trained networks and
-Adam state (each keeping its own environments and generators) and its updates are timed with
-both distinct-input levers (minibatches, `igx.agents.distinct`, and the collection's acting
-table, `igx.agents.acting`), with the minibatches' only, and with neither: each lever's A/B on
-the same policies, beside the distinct inputs a minibatch holds and the cost of one evaluation of
-the trained policy.
-`run_average` turns the points into the frames/s a run sees on average (the projection's).
+(`igx.agents.distinct`, `igx.agents.acting`) buys over a whole run, whose later policies see more
+of the map. Here a group of `seeds` seeds of `algo` trains from scratch to each point of
+`frames_points`, as a worker trains it (the bench trains it itself, in the same invocation); at
+each point a copy of the group (each seed's trained networks and Adam state, its own fresh
+environments and generators) is timed, with both distinct-input levers (minibatches and the
+collection's acting table), with the minibatches' only, and with neither: each lever's A/B on the
+same policies, beside the distinct inputs a minibatch holds and the cost of one evaluation of a
+trained policy. The seeds are different runs, as in a grid: ten copies of one trained seed
+measured 15-25% faster than ten seeds trained apart (their distinct counts fall into more
+buckets). `run_average` turns the points into the frames/s a run sees on average (the
+projection's).
 """
 
 from __future__ import annotations
 
+import tempfile
 import time
+from pathlib import Path
 
 import torch
 
@@ -26,14 +30,14 @@ from igx.bench.training import build_trainers, lockstep_update
 MODES = {"distinct_inputs": (True, True), "acting_every_row": (True, False), "every_row": (False, False)}
 
 
-def adopt(group: list, trained) -> None:
-    """Every trainer of `group` continues from `trained`'s networks, optimisers and frame count."""
-    for trainer in group:
-        for name, network in trainer.networks.items():
-            network.load_state_dict(trained.networks[name].state_dict())
-        for mine, theirs in zip(trainer.streams, trained.streams):
-            mine.optimizer.load_state_dict(theirs.optimizer.state_dict())
-        trainer.frames, trainer.updates = trained.frames, trained.updates
+def adopt(trainer, trained) -> None:
+    """`trainer` continues from `trained`'s networks, optimisers and frame count (its own
+    environments and generators)."""
+    for name, network in trainer.networks.items():
+        network.load_state_dict(trained.networks[name].state_dict())
+    for mine, theirs in zip(trainer.streams, trained.streams):
+        mine.optimizer.load_state_dict(theirs.optimizer.state_dict())
+    trainer.frames, trainer.updates = trained.frames, trained.updates
 
 
 def distinct_per_minibatch(group: list, samples: int = 8) -> float:
@@ -57,16 +61,17 @@ def distinct_per_minibatch(group: list, samples: int = 8) -> float:
     return sum(totals) / len(totals)
 
 
-def measure_point(trained, algo: str, env_id: str, seeds: int, seconds: float, repeats: int,
-                  precision: str) -> dict:
+def measure_point(trained: list, algo: str, env_id: str, seconds: float, repeats: int, precision: str) -> dict:
     from igx.agents.group import GroupAnswer
     from igx.agents.optimise import StackedLearner
 
-    # a budget far past the trained run's frames: the group adopting a finished run still trains, however
+    # a budget far past the trained group's frames: a copy of a finished group still trains, however
     # many updates the windows take
-    group = build_trainers(algo, seeds, precision, env_id, frames=trained.frames + 2**30)
-    adopt(group, trained)
-    point = {"frames": trained.frames, "distinct_inputs_per_minibatch": distinct_per_minibatch(group),
+    frames = trained[0].frames
+    group = build_trainers(algo, len(trained), precision, env_id, frames=frames + 2**30)
+    for trainer, own in zip(group, trained):
+        adopt(trainer, own)
+    point = {"frames": frames, "distinct_inputs_per_minibatch": distinct_per_minibatch(group),
              "minibatch_size": group[0].settings.minibatch_size}
     try:
         for mode, (minibatches, acting) in MODES.items():
@@ -74,26 +79,44 @@ def measure_point(trained, algo: str, env_id: str, seeds: int, seconds: float, r
             point[mode] = timed_windows(lambda: lockstep_update(group), seconds, repeats)
     finally:
         StackedLearner.by_distinct_input = GroupAnswer.by_distinct_input = True
-    point["evaluation_s"] = timed_calls(trained.evaluate, 1)
-    point["evaluation_episode_length"] = trained.evaluate().episode_length_mean
+    point["evaluation_s"] = timed_calls(trained[0].evaluate, 1)
+    point["evaluation_episode_length"] = trained[0].evaluate().episode_length_mean
+    point["checkpoint_s"] = checkpoint_seconds(trained[0])
     return point
+
+
+def checkpoint_seconds(trainer, repeats: int = 3) -> list[float]:
+    """What one checkpoint of a trained run costs its worker: the state serialised, hashed and its
+    two files written atomically, as `igx.runs.checkpoints.RegistryCheckpointer.save` does (its
+    registry record, one small write, is not timed)."""
+    from igx.runs.checkpoints import serialise, sha256_of, write_atomically
+
+    with tempfile.TemporaryDirectory() as directory:
+        path = Path(directory) / "checkpoint.pt"
+
+        def save() -> None:
+            payload = serialise(trainer.state_dict())
+            write_atomically(path.with_suffix(".pt.sha256"), sha256_of(payload).encode())
+            write_atomically(path, payload)
+
+        return timed_calls(save, repeats)
 
 
 def measure_trained_group(algo: str, env_id: str, seeds: int, frames_points: list[int], seconds: float,
                           repeats: int, precision: str = "fp32", budget: int | None = None) -> dict:
-    """Frames/s of a `seeds`-seed group at frame 0 and at each of `frames_points` of one run's
+    """Frames/s of a `seeds`-seed group at frame 0 and at each of `frames_points` of its own
     training (in each of MODES), and the training it took to get there.
-    `budget`: the trained run's frame budget (default the paper's; its last point is its end)."""
-    trained = build_trainers(algo, 1, precision, env_id, frames=budget)[0]
+    `budget`: the trained group's frame budget (default the paper's; its last point is its end)."""
+    trained = build_trainers(algo, seeds, precision, env_id, frames=budget)
     points, training_s = [], 0.0
     for target in (0, *frames_points):
         start = time.perf_counter()
-        while trained.frames < target:
-            lockstep_update([trained])
+        while trained[0].frames < target:
+            lockstep_update(trained)
         training_s += time.perf_counter() - start
-        points.append(measure_point(trained, algo, env_id, seeds, seconds, repeats, precision))
+        points.append(measure_point(trained, algo, env_id, seconds, repeats, precision))
     return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "points": points,
-            "training_one_run_s": training_s}
+            "training_group_s": training_s}
 
 
 def run_average(points: list[dict], frames: int, mode: str = "distinct_inputs") -> float:
@@ -105,6 +128,11 @@ def run_average(points: list[dict], frames: int, mode: str = "distinct_inputs") 
 def evaluation_seconds(points: list[dict], frames: int) -> float:
     """One evaluation's seconds averaged over a run, from the trained policies' measured costs."""
     return mean_over_run([(p["frames"], min(p["evaluation_s"])) for p in points], frames)
+
+
+def checkpoint_cost(points: list[dict], frames: int) -> float:
+    """One checkpoint's seconds averaged over a run, from the trained runs' measured costs."""
+    return mean_over_run([(p["frames"], min(p["checkpoint_s"])) for p in points], frames)
 
 
 def mean_over_run(values: list[tuple[int, float]], frames: int) -> float:

@@ -117,6 +117,14 @@ def test_projection_adds_up_runs_over_jobs():
         hours["without_eval"] + 720 / 2)
 
 
+def test_a_run_checkpoints_every_ten_updates_and_at_its_end():
+    from igx.bench.projection import checkpoints_per_run, figure2_config
+
+    config = figure2_config("ppo")  # 2^20 frames in updates of 2,048: 512 updates
+    assert checkpoints_per_run(config) == 52  # updates 10, 20, ..., 510 and 512
+    assert checkpoints_per_run({**config, "frames": 20480}) == 1  # the 10th update is the last
+
+
 def test_the_bf16_group_over_a_run_keeps_its_measured_ratio_to_the_fp32_group():
     """Trained policies are measured in fp32 only: the projection's bf16 group is the fp32 group's
     run average times bf16's measured ratio to fp32 on the same fresh policies, not the fresh
@@ -232,5 +240,5 @@ def test_the_trained_group_is_measured_at_each_point_with_and_without_each_disti
     for p in result["points"]:
         assert all(positive_finite(p[mode]["median"]) for mode in ("distinct_inputs", "acting_every_row", "every_row"))
         assert 1 <= p["distinct_inputs_per_minibatch"] < p["minibatch_size"]  # a rollout repeats its views
-        assert positive_finite(min(p["evaluation_s"]))
-    assert result["training_one_run_s"] > 0
+        assert positive_finite(min(p["evaluation_s"])) and positive_finite(min(p["checkpoint_s"]))
+    assert result["training_group_s"] > 0
