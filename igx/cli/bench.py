@@ -63,7 +63,7 @@ def bench_command(
     seconds: Optional[float] = typer.Option(None, "--seconds", help="Length of one timed window in seconds (default 2; --quick 0.5)."),
     burn_in: Optional[int] = typer.Option(None, "--burn-in", help="Untimed training updates before timing (default 32, where Adam's state has reached its steady, slower regime; --quick 0)."),
     core: Optional[int] = typer.Option(None, "--core", help="Core every measuring process is pinned to (default: the last usable one)."),
-    vizdoom: bool = typer.Option(False, "--vizdoom", help="ViZDoom only: env steps/s per core and ELF training frames/s on monster_room_1, one worker and one per core side by side (several minutes: one ELF update is 4,096 recurrent frames)."),
+    vizdoom: bool = typer.Option(False, "--vizdoom", help="ViZDoom only: env steps/s per core and ELF training frames/s on monster_room_1: one worker, each of its levers undone in turn, bf16 (per --precision), one worker per core side by side (several minutes: one ELF update is 4,096 recurrent frames)."),
     precision: BenchPrecision = typer.Option(
         BenchPrecision.auto, "--precision",
         help="auto: fp32, and bf16 too where the CPU has bf16 matrix units (AMX, AVX-512 BF16); fp32: fp32 only; "
@@ -77,7 +77,7 @@ def bench_command(
     from igx.bench.summary import summarise
 
     if vizdoom:
-        bench_vizdoom(quick, repeats, seconds, core, as_json)
+        bench_vizdoom(quick, repeats, seconds, core, as_json, bf16=measures_bf16(precision))
         return
     options = make_options(quick, repeats, seconds, burn_in, core, bf16=measures_bf16(precision))
     summary = summarise(run_all(options, progress=output.notice), options)
@@ -88,12 +88,12 @@ def bench_command(
 
 
 def bench_vizdoom(quick: bool, repeats: Optional[int], seconds: Optional[float], core: Optional[int],
-                  as_json: bool) -> None:
+                  as_json: bool, bf16: bool) -> None:
     from igx.bench.report import render_vizdoom
     from igx.bench.runner import make_options, run_vizdoom
     from igx.bench.summary import vizdoom_summary
 
-    options = make_options(quick, repeats, seconds, 0, core)
+    options = make_options(quick, repeats, seconds, 0, core, bf16=bf16)
     summary = vizdoom_summary(run_vizdoom(options, progress=output.notice), options)
     if as_json:
         output.print_json(summary)
