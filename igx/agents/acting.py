@@ -9,11 +9,13 @@ on inputs that seed has not met yet in this collection.
 
 Rounding must not depend on the group (docs/design.md "The group invariant: results do not depend
 on how a run is trained"; docs/decisions.md "A collection acts once per seed and distinct input"):
-a seed's new inputs are padded to its own bucket and run with the seeds of the same bucket as one stack, exactly as
-the minibatches' distinct pass does (`igx.agents.distinct.stack_buckets`), so each output is
-computed in shapes that its own seed's data decides. tests/agents/test_acting.py checks the table
-against the full pass (each row its own seed's output of its own input, to rounding) and
-tests/agents/test_together.py trains a seed alone and in a group bit for bit with it on.
+a seed's new inputs are padded to its own bucket and run with the seeds of the same bucket as one
+stack, exactly as the minibatches' distinct pass does (`igx.agents.distinct.stack_buckets`), so
+each output is computed in shapes that its own seed's data decides. A table lives as long as its
+`GroupAnswer`: one update's collections (ELF's two streams share it; nothing learns between them).
+tests/agents/test_acting.py checks the table against the full pass (each row its own seed's
+output of its own input, to rounding) and tests/agents/test_together.py trains a seed alone and
+in a group bit for bit with it on.
 """
 
 from __future__ import annotations
