@@ -1,0 +1,109 @@
+"""Committed curves reproduce to the bit: training on a CPU is deterministic in igx.
+
+A run committed with its curves (`igx export curves`) is trained again here from scratch, alone,
+over a prefix of its training, and every evaluation point of the prefix must equal the committed
+one exactly (return mean and spread, episode length, success rate, episodes). The committed
+runs trained in a group of ten; the seed trains alone here (a seed's results do not depend on its
+group: docs/design.md "The group invariant: results do not depend on how a run is trained"). The
+prefix is identical to the committed run by construction: the same resolved configuration,
+frame budget included, stepped by the training loop's own evaluation schedule.
+
+Bit-exactness holds on the CPU and torch build the curves were made with (their `.json` beside
+them says which); elsewhere a failure names the first point that differs and both machines.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import json
+import platform
+from pathlib import Path
+
+import pytest
+import torch
+
+import environments
+from igx.agents.config import resolve
+from igx.agents.group import update_group
+from igx.agents.loop import evaluation_due
+from igx.agents.trainer import Trainer
+
+DATA = Path(__file__).resolve().parent.parent / "data" / "reproduction"
+FIELDS = ("return_mean", "return_std", "episode_length_mean", "success_rate", "episodes")
+PREFIX_FRAMES = 24576  # 12 updates of 2,048 frames: evaluations at 0, 8192, 16384, 24576
+
+
+def committed(name: str) -> tuple[dict, dict[tuple[str, int], list[dict]]]:
+    """The curves `name` (.csv.gz) by (algo, env, seed), and what made them (.json)."""
+    with gzip.open(DATA / f"{name}.csv.gz", "rt", newline="") as table:
+        rows = list(csv.DictReader(table))
+    by_run: dict[tuple[str, str, int], list[dict]] = {}
+    for row in rows:
+        by_run.setdefault((row["algo"], row["env"], int(row["seed"])), []).append(row)
+    return json.loads((DATA / f"{name}.json").read_text()), by_run
+
+
+def evaluations_alone(algo: str, env: str, seed: int, up_to: int) -> list:
+    """The seed's evaluations over its first `up_to` frames, as its worker takes them: frame 0
+    before the first update, then after every update the schedule names."""
+    config = resolve(algo, env, environments.get_env_info(env).family, {}).config
+    trainer = Trainer({**config, "seed": seed}, seed)
+    try:
+        points = [trainer.evaluate()] if evaluation_due(0, 0, config) else []
+        while trainer.frames < up_to:
+            before = trainer.frames
+            update_group([trainer])
+            if evaluation_due(before, trainer.frames, config):
+                points.append(trainer.evaluate())
+        return points
+    finally:
+        trainer.close()
+
+
+def differences(points: list, rows: list[dict]) -> list[str]:
+    by_frames = {int(row["frames"]): row for row in rows}
+    found = []
+    for point in points:
+        row = by_frames.get(point.frames)
+        if row is None:
+            found.append(f"frames {point.frames}: no committed point")
+            continue
+        for field in FIELDS:
+            mine, theirs = getattr(point, field), type(getattr(point, field))(row[field])
+            if mine != theirs:
+                found.append(f"frames {point.frames} {field}: committed {theirs!r}, now {mine!r}")
+    return found
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 7])
+def test_a_seed_of_a_committed_ten_seed_group_reproduces_its_curve_to_the_bit(seed):
+    made, runs = committed("ppo-late_explore-10-seeds")
+    rows = runs[("ppo", "late_explore", seed)]
+    assert len(rows) == 129  # the paper's schedule over 2^20 frames: the committed run is whole
+    points = evaluations_alone("ppo", "late_explore", seed, PREFIX_FRAMES)
+    assert [p.frames for p in points] == [0, 8192, 16384, 24576]
+    # a control: the points tell seeds apart (a curve of zeros would match any seed's)
+    assert differences(points, runs[("ppo", "late_explore", (seed + 1) % 10)])
+    found = differences(points, rows)
+    here = f"{platform.processor() or platform.machine()}, torch {torch.__version__}"
+    assert not found, (f"seed {seed} differs from its committed curve (made on {made['cpu']}, torch "
+                       f"{made['torch']}, igx {made['igx_commit']}; here {here}): " + "; ".join(found))
+
+
+def test_the_comparison_names_the_point_and_field_that_differ():
+    """The check cannot pass by comparing nothing: a changed value and a missing point are named."""
+    from igx.agents.evaluate import EvalResult
+
+    row = {"frames": "8192", "return_mean": "0.5", "return_std": "0.25", "episode_length_mean": "12.0",
+           "success_rate": "0.5", "episodes": "512"}
+    same = EvalResult(frames=8192, return_mean=0.5, return_std=0.25, episode_length_mean=12.0, success_rate=0.5,
+                      episodes=512)
+    assert differences([same], [row]) == []
+    moved = EvalResult(frames=8192, return_mean=0.5000000001, return_std=0.25, episode_length_mean=12.0,
+                       success_rate=0.5, episodes=512)
+    assert differences([moved], [row]) == ["frames 8192 return_mean: committed 0.5, now 0.5000000001"]
+    elsewhere = EvalResult(frames=16384, return_mean=0.5, return_std=0.25, episode_length_mean=12.0,
+                           success_rate=0.5, episodes=512)
+    assert differences([elsewhere], [row]) == ["frames 16384: no committed point"]
