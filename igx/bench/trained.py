@@ -10,7 +10,7 @@ environments and generators) is timed, with both distinct-input levers (minibatc
 collection's acting table), with the minibatches' only, and with neither: each lever's A/B on the
 same policies, beside the distinct inputs a minibatch holds and the cost of one evaluation of a
 trained policy. The seeds are different runs, as in a grid: ten copies of one trained seed
-measured 15-25% faster than ten seeds trained apart (their distinct counts fall into more
+measured 9-28% faster than ten seeds trained apart (their distinct counts fall into more
 buckets). `run_average` turns the points into the frames/s a run sees on average (the
 projection's).
 """
