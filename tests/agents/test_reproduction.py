@@ -3,7 +3,7 @@
 A run committed with its curves (`igx export curves`) is trained again here from scratch, alone,
 over a prefix of its training, and every evaluation point of the prefix must equal the committed
 one exactly (return mean and spread, episode length, success rate, episodes). The committed
-runs trained in a group of ten; the seed trains alone here (a seed's results do not depend on its
+runs trained in groups (of ten, and of four in the Figure-2 grid); each seed trains alone here (a seed's results do not depend on its
 group: docs/design.md "The group invariant: results do not depend on how a run is trained"). The
 prefix is identical to the committed run by construction: the same resolved configuration,
 frame budget included, stepped by the training loop's own evaluation schedule.
@@ -76,20 +76,34 @@ def differences(points: list, rows: list[dict]) -> list[str]:
     return found
 
 
+# (curves, algo, env, seed): a seed of a 10-seed group, and runs of 4-seed groups of the Figure-2
+# grid: ELF (two streams, 4,096 frames an update), Teacher Distill then PPO (its phase switch
+# depends on the whole budget, which the prefix keeps), ADVISOR, and another map
+CASES = [
+    ("ppo-late_explore-10-seeds", "ppo", "late_explore", 0),
+    ("ppo-late_explore-10-seeds", "ppo", "late_explore", 7),
+    ("figure2-minigrid-4-seeds", "elf", "single_branch", 1),
+    ("figure2-minigrid-4-seeds", "teacher_distill_ppo", "single_branch", 2),
+    ("figure2-minigrid-4-seeds", "advisor", "single_branch", 3),
+    ("figure2-minigrid-4-seeds", "teacher_distill", "backtrack_1", 0),
+]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 7])
-def test_a_seed_of_a_committed_ten_seed_group_reproduces_its_curve_to_the_bit(seed):
-    made, runs = committed("ppo-late_explore-10-seeds")
-    rows = runs[("ppo", "late_explore", seed)]
+@pytest.mark.parametrize("name, algo, env, seed", CASES)
+def test_a_committed_run_reproduces_its_curve_to_the_bit(name, algo, env, seed):
+    made, runs = committed(name)
+    rows = runs[(algo, env, seed)]
     assert len(rows) == 129  # the paper's schedule over 2^20 frames: the committed run is whole
-    points = evaluations_alone("ppo", "late_explore", seed, PREFIX_FRAMES)
+    points = evaluations_alone(algo, env, seed, PREFIX_FRAMES)
     assert [p.frames for p in points] == [0, 8192, 16384, 24576]
     # a control: the points tell seeds apart (a curve of zeros would match any seed's)
-    assert differences(points, runs[("ppo", "late_explore", (seed + 1) % 10)])
+    other = next(key for key in sorted(runs) if key[:2] == (algo, env) and key[2] != seed)
+    assert differences(points, runs[other])
     found = differences(points, rows)
     here = f"{platform.processor() or platform.machine()}, torch {torch.__version__}"
-    assert not found, (f"seed {seed} differs from its committed curve (made on {made['cpu']}, torch "
-                       f"{made['torch']}, igx {made['igx_commit']}; here {here}): " + "; ".join(found))
+    assert not found, (f"{algo} on {env}, seed {seed}, differs from its committed curve (made on {made['cpu']}, "
+                       f"torch {made['torch']}, igx {made['igx_commit']}; here {here}): " + "; ".join(found))
 
 
 def test_the_comparison_names_the_point_and_field_that_differ():
