@@ -86,20 +86,14 @@ def measure_point(trained: list, algo: str, env_id: str, seconds: float, repeats
 
 
 def checkpoint_seconds(trainer, repeats: int = 3) -> list[float]:
-    """What one checkpoint of a trained run costs its worker: the state serialised, hashed and its
-    two files written atomically, as `igx.runs.checkpoints.RegistryCheckpointer.save` does (its
-    registry record, one small write, is not timed)."""
-    from igx.runs.checkpoints import serialise, sha256_of, write_atomically
+    """What one checkpoint of a trained run costs its worker: its files written as a worker's
+    checkpointer writes them (`igx.runs.checkpoints.write_checkpoint_files`; the registry record,
+    one small write, is not timed)."""
+    from igx.runs.checkpoints import write_checkpoint_files
 
     with tempfile.TemporaryDirectory() as directory:
         path = Path(directory) / "checkpoint.pt"
-
-        def save() -> None:
-            payload = serialise(trainer.state_dict())
-            write_atomically(path.with_suffix(".pt.sha256"), sha256_of(payload).encode())
-            write_atomically(path, payload)
-
-        return timed_calls(save, repeats)
+        return timed_calls(lambda: write_checkpoint_files(path, trainer.state_dict()), repeats)
 
 
 def measure_trained_group(algo: str, env_id: str, seeds: int, frames_points: list[int], seconds: float,

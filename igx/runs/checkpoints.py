@@ -173,6 +173,16 @@ def first_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
 
 
+def write_checkpoint_files(path: Path, state: dict, tag: str = "") -> str:
+    """A checkpoint's two files: its sha256 beside it (written first), then the state, each
+    written atomically. Returns the digest."""
+    payload = serialise({**state, FORMAT_KEY: CHECKPOINT_FORMAT})
+    digest = sha256_of(payload)
+    write_atomically(digest_path(path), digest.encode(), tag=tag)
+    write_atomically(path, payload, fault="checkpoint_write", tag=tag)
+    return digest
+
+
 class RegistryCheckpointer:
     """The `Checkpointer` a worker gives the trainer: files on disk, index in the registry.
 
@@ -200,13 +210,9 @@ class RegistryCheckpointer:
         claim is over, and whatever is on disk now belongs to the claim that replaced it."""
         if frames == self.saved_frames:  # a stop right after a scheduled checkpoint: nothing new
             return
-        payload = serialise({**state, FORMAT_KEY: CHECKPOINT_FORMAT})
-        digest = sha256_of(payload)
         path = checkpoint_path(self.run_dir, frames, self.attempt)
-        tag = temp_tag(self.attempt)
         try:
-            write_atomically(digest_path(path), digest.encode(), tag=tag)
-            write_atomically(path, payload, fault="checkpoint_write", tag=tag)
+            digest = write_checkpoint_files(path, state, tag=temp_tag(self.attempt))
         except OSError as exc:
             raise CheckpointError(self.write_failure(path, exc)) from exc
         self.registry.record_checkpoint(self.run_id, path=str(path), sha256=digest, frames=frames)
