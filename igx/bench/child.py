@@ -47,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
         "torch_threads": torch.get_num_threads(),
         "torch_interop_threads": torch.get_num_interop_threads(),
         "flush_denormal": flush,
+        # the kernels ATen dispatched to: the proof that a capped instruction set (--isa) took hold
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "allocator_keeps_freed_memory": allocator_kept,
         "wall_s": time.perf_counter() - start,
     }

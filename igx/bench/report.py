@@ -160,9 +160,19 @@ def footer(summary: dict) -> list[str]:
         f"Threads: torch {threads['torch_threads_per_measurement']}, interop "
         f"{threads['torch_interop_threads_per_measurement']}, OMP_NUM_THREADS={threads['OMP_NUM_THREADS']}, "
         f"MKL_NUM_THREADS={threads['MKL_NUM_THREADS']}, pinned to core {threads['pinned_core']}",
+        instruction_set(threads),
         "Process settings as igx's workers: denormals flushed in "
         f"{listed(threads['flush_denormal'])}; glibc keeps freed memory in {listed(threads['allocator_keeps_freed_memory'])}",
     ]
+
+
+def instruction_set(threads: dict) -> str:
+    """Which kernels the measurements ran, and what capped them (`igx bench --isa`)."""
+    ran = "/".join(threads["cpu_capability_per_measurement"])
+    if threads["isa"] == "native":
+        return f"Instruction set: this CPU's own (torch kernels {ran})"
+    capped = ", ".join(f"{name}={value}" for name, value in threads["isa_environment"].items())
+    return f"Instruction set: capped at {threads['isa'].upper()} by --isa {threads['isa']} ({capped}; torch kernels {ran})"
 
 
 def listed(flags: dict[str, bool]) -> str:
@@ -201,5 +211,6 @@ def render_vizdoom(summary: dict) -> str:
         f"{', '.join(f'{mb:.0f}' for mb in doom['peak_rss_mb']['side_by_side'])} MiB side by side",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in versions.items() if k not in ("platform", "cpu")),
         f"Machine: {versions['cpu']}; {versions['platform']}",
+        instruction_set(summary["threads"]),
     ]
     return "\n".join(lines) + "\n"

@@ -34,6 +34,7 @@ class BenchOptions:
     core: int
     all_algorithms: bool  # measure every Figure-2 algorithm for the projection (else PPO and ELF stand in)
     bf16: bool = False  # also measure PPO with --precision bf16 (one run, and the 10-seed group)
+    isa: str = "native"  # a key of igx.cpu.ISA_CAPS: the instruction set every measuring child may use
 
     @property
     def env_seconds(self) -> float:
@@ -53,11 +54,12 @@ def usable_cores() -> list[int]:
 
 
 def make_options(quick: bool, repeats: int | None, seconds: float | None, burn_in: int | None,
-                 core: int | None, bf16: bool = False) -> BenchOptions:
+                 core: int | None, bf16: bool = False, isa: str = "native") -> BenchOptions:
     defaults = QUICK if quick else FULL
     return BenchOptions(quick=quick, repeats=repeats or defaults["repeats"], seconds=seconds or defaults["seconds"],
                         burn_in=defaults["burn_in"] if burn_in is None else burn_in,
-                        core=usable_cores()[-1] if core is None else core, all_algorithms=not quick, bf16=bf16)
+                        core=usable_cores()[-1] if core is None else core, all_algorithms=not quick, bf16=bf16,
+                        isa=isa)
 
 
 def training(label: str, algo: str, seeds: int, options: BenchOptions, title: str,
@@ -125,11 +127,13 @@ def trained_groups(options: BenchOptions) -> list[Measurement]:
             for env_id in TRAINED_ENVS]
 
 
-def child_environment() -> dict[str, str]:
-    """The parent's environment, one thread for every math library, igx importable."""
+def child_environment(isa: str = "native") -> dict[str, str]:
+    """The parent's environment, one thread for every math library, the instruction set capped as
+    `isa` says (igx.cpu.ISA_CAPS), igx importable."""
     import igx
+    from igx.cpu import ISA_CAPS
 
-    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", **ISA_CAPS[isa])
     root = str(Path(igx.__file__).resolve().parent.parent)
     env["PYTHONPATH"] = os.pathsep.join([root, *([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])])
     return env
@@ -139,9 +143,9 @@ class ChildFailed(RuntimeError):
     """A measuring child exited with an error (a bug, reported with the child's stderr)."""
 
 
-def run_child(measurement: Measurement, core: int, timeout: float = 900.0) -> dict:
+def run_child(measurement: Measurement, core: int, timeout: float = 900.0, isa: str = "native") -> dict:
     task = json.dumps({"kind": measurement.kind, "params": measurement.params, "core": core})
-    done = subprocess.run([sys.executable, "-m", "igx.bench.child", task], env=child_environment(),
+    done = subprocess.run([sys.executable, "-m", "igx.bench.child", task], env=child_environment(isa),
                           capture_output=True, text=True, timeout=timeout)
     if done.returncode != 0 or not done.stdout.strip():
         raise ChildFailed(f"{measurement.label} failed (exit {done.returncode}):\n{done.stderr[-4000:]}")
@@ -156,7 +160,7 @@ def run_all(options: BenchOptions, progress: Callable[[str], None] = lambda _: N
         progress(f"[{index}/{len(measurements)}] {measurement.title}")
         # a trained group first trains one run to 2^20 frames: minutes, more on a slow core
         timeout = 3600.0 if measurement.kind == "igx_trained_group" else 900.0
-        results[measurement.label] = run_child(measurement, options.core, timeout=timeout)
+        results[measurement.label] = run_child(measurement, options.core, timeout=timeout, isa=options.isa)
     return results
 
 
@@ -197,10 +201,11 @@ def vizdoom_plan(options: BenchOptions) -> list[Measurement]:
     return plan
 
 
-def run_children_together(measurement: Measurement, cores: list[int], timeout: float = 1800.0) -> list[dict]:
+def run_children_together(measurement: Measurement, cores: list[int], timeout: float = 1800.0,
+                          isa: str = "native") -> list[dict]:
     """The same measurement in one child per core, all at once (workers side by side)."""
     task = lambda core: json.dumps({"kind": measurement.kind, "params": measurement.params, "core": core})
-    children = [subprocess.Popen([sys.executable, "-m", "igx.bench.child", task(core)], env=child_environment(),
+    children = [subprocess.Popen([sys.executable, "-m", "igx.bench.child", task(core)], env=child_environment(isa),
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for core in cores]
     results = []
     for child in children:
@@ -218,8 +223,8 @@ def run_vizdoom(options: BenchOptions, progress: Callable[[str], None] = lambda 
     results = {}
     for index, measurement in enumerate(plan, start=1):
         progress(f"[{index}/{total}] {measurement.title}")
-        results[measurement.label] = run_child(measurement, options.core, timeout=1800.0)
+        results[measurement.label] = run_child(measurement, options.core, timeout=1800.0, isa=options.isa)
     progress(f"[{total}/{total}] ELF on monster_room_1, {len(cores)} workers side by side (cores {cores})")
     one = next(m for m in plan if m.label == "vizdoom/elf")
-    results["vizdoom/elf_workers"] = {"cores": cores, "workers": run_children_together(one, cores)}
+    results["vizdoom/elf_workers"] = {"cores": cores, "workers": run_children_together(one, cores, isa=options.isa)}
     return results

@@ -13,6 +13,7 @@ from importlib import metadata
 from igx.bench import projection
 from igx.bench.runner import GROUP_SEEDS, VIZDOOM_LEVERS, BenchOptions, options_json, usable_cores
 from igx.bench.timing import finite_ratio, median
+from igx.cpu import ISA_CAPS, cpu_model
 
 ELF_REFERENCE = "SB3 has no ELF: ELF's ratio is against SB3 PPO, the nearest reference point"
 PACKAGES = ("igx", "torch", "numpy", "gymnasium", "minigrid", "stable-baselines3")
@@ -77,6 +78,9 @@ def precision_summary(options: BenchOptions) -> dict:
     from igx.cpu import BF16_FLAGS, bf16_units
 
     units = bf16_units()
+    if options.isa != "native":
+        line = f"bf16 unavailable: --isa {options.isa} caps every measurement below this CPU's bf16 units"
+        return {"measured": ["fp32"], "bf16_units": units, "bf16": line}
     if options.bf16:
         line = f"bf16 measured on this CPU's {', '.join(units)} units (igx run --precision bf16)"
     elif units:
@@ -199,17 +203,6 @@ def versions() -> dict:
     return {"python": platform.python_version(), **found, "platform": platform.platform(), "cpu": cpu_model()}
 
 
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as info:
-            for line in info:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
     processes = [r["process"] for r in results.values()]
     return {
@@ -218,6 +211,8 @@ def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
         "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "pinned_core": options.core,
         "usable_cores": len(usable_cores()), "machine_cores": os.cpu_count(),
         "one_measurement_at_a_time": True,
+        "isa": options.isa, "isa_environment": ISA_CAPS[options.isa],
+        "cpu_capability_per_measurement": sorted({p.get("cpu_capability", "not reported") for p in processes}),
         "flush_denormal": {label: r["process"]["flush_denormal"] for label, r in results.items()},
         "allocator_keeps_freed_memory": {label: r["process"].get("allocator_keeps_freed_memory", False)
                                          for label, r in results.items()},

@@ -23,11 +23,22 @@ class BenchPrecision(str, Enum):
     bf16 = "bf16"
 
 
-def measures_bf16(precision: BenchPrecision) -> bool:
-    """auto: bf16 too where the CPU has bf16 matrix units; bf16: required (else a usage error)."""
+class BenchIsa(str, Enum):
+    native = "native"
+    avx2 = "avx2"
+
+
+def measures_bf16(precision: BenchPrecision, isa: BenchIsa = BenchIsa.native) -> bool:
+    """auto: bf16 too where the CPU has bf16 matrix units (and --isa leaves them); bf16: required
+    (else a usage error)."""
     from igx.cpu import BF16_FLAGS, bf16_units
 
     if precision is BenchPrecision.fp32:
+        return False
+    if isa is not BenchIsa.native:
+        if precision is BenchPrecision.bf16:
+            raise ConfigError(f"--precision bf16 is unavailable with --isa {isa.value}: {isa.value.upper()} has no "
+                              "bf16 matrix instructions; use --precision fp32 or auto, or --isa native")
         return False
     if not bf16_units():
         if precision is BenchPrecision.bf16:
@@ -37,9 +48,9 @@ def measures_bf16(precision: BenchPrecision) -> bool:
     return True
 
 
-def check_arguments(precision: BenchPrecision, repeats: Optional[int], seconds: Optional[float],
+def check_arguments(precision: BenchPrecision, isa: BenchIsa, repeats: Optional[int], seconds: Optional[float],
                     burn_in: Optional[int], core: Optional[int]) -> None:
-    measures_bf16(precision)
+    measures_bf16(precision, isa)
     if repeats is not None and repeats < 1:
         raise ConfigError(f"--repeats must be at least 1, got {repeats}")
     if seconds is not None and not seconds > 0:
@@ -68,18 +79,23 @@ def bench_command(
         BenchPrecision.auto, "--precision",
         help="auto: fp32, and bf16 too where the CPU has bf16 matrix units (AMX, AVX-512 BF16); fp32: fp32 only; "
              "bf16: require the bf16 figures (exit 2 without such units). fp32 is always measured."),
+    isa: BenchIsa = typer.Option(
+        BenchIsa.native, "--isa",
+        help="Instruction set of every measuring process, SB3's too: native (this CPU's own) or avx2 (torch, MKL "
+             "and oneDNN capped at AVX2, to measure on an AVX-512 machine what a CPU with AVX2 only would run; "
+             "no bf16). The report names the kernels each measurement ran."),
 ) -> None:
     """Env steps/s and training frames/s of igx against SB3 PPO, time shares, memory, Figure-2 hours
     (--vizdoom: ViZDoom's env steps/s per core and ELF's training frames/s, one and two workers)."""
-    check_arguments(precision, repeats, seconds, burn_in, core)
+    check_arguments(precision, isa, repeats, seconds, burn_in, core)
     from igx.bench.report import render
     from igx.bench.runner import make_options, run_all
     from igx.bench.summary import summarise
 
     if vizdoom:
-        bench_vizdoom(quick, repeats, seconds, core, as_json, bf16=measures_bf16(precision))
+        bench_vizdoom(quick, repeats, seconds, core, as_json, bf16=measures_bf16(precision, isa), isa=isa.value)
         return
-    options = make_options(quick, repeats, seconds, burn_in, core, bf16=measures_bf16(precision))
+    options = make_options(quick, repeats, seconds, burn_in, core, bf16=measures_bf16(precision, isa), isa=isa.value)
     summary = summarise(run_all(options, progress=output.notice), options)
     if as_json:
         output.print_json(summary)
@@ -88,12 +104,12 @@ def bench_command(
 
 
 def bench_vizdoom(quick: bool, repeats: Optional[int], seconds: Optional[float], core: Optional[int],
-                  as_json: bool, bf16: bool) -> None:
+                  as_json: bool, bf16: bool, isa: str) -> None:
     from igx.bench.report import render_vizdoom
     from igx.bench.runner import make_options, run_vizdoom
     from igx.bench.summary import vizdoom_summary
 
-    options = make_options(quick, repeats, seconds, 0, core, bf16=bf16)
+    options = make_options(quick, repeats, seconds, 0, core, bf16=bf16, isa=isa)
     summary = vizdoom_summary(run_vizdoom(options, progress=output.notice), options)
     if as_json:
         output.print_json(summary)

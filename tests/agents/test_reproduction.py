@@ -29,19 +29,27 @@ from igx.agents.group import update_group
 from igx.agents.loop import evaluation_due
 from igx.agents.trainer import Trainer
 
-DATA = Path(__file__).resolve().parent.parent / "data" / "reproduction"
+ROOT = Path(__file__).resolve().parent.parent.parent
+# curves -> (the committed curves, what made them: a JSON naming cpu, torch and igx_commit)
+SOURCES = {
+    "ppo-late_explore-10-seeds": (ROOT / "tests/data/reproduction/ppo-late_explore-10-seeds.csv.gz",
+                                  ROOT / "tests/data/reproduction/ppo-late_explore-10-seeds.json"),
+    # the published Minigrid Figure 2 (docs/reproduction/minigrid/README.md)
+    "figure2-minigrid": (ROOT / "docs/reproduction/minigrid/curves.csv.gz", ROOT / "docs/reproduction/minigrid/info.json"),
+}
 FIELDS = ("return_mean", "return_std", "episode_length_mean", "success_rate", "episodes")
 PREFIX_FRAMES = 24576  # 12 updates of 2,048 frames: evaluations at 0, 8192, 16384, 24576
 
 
-def committed(name: str) -> tuple[dict, dict[tuple[str, int], list[dict]]]:
-    """The curves `name` (.csv.gz) by (algo, env, seed), and what made them (.json)."""
-    with gzip.open(DATA / f"{name}.csv.gz", "rt", newline="") as table:
+def committed(name: str) -> tuple[dict, dict[tuple[str, str, int], list[dict]]]:
+    """The curves `name` by (algo, env, seed), and what made them."""
+    curves, made = SOURCES[name]
+    with gzip.open(curves, "rt", newline="") as table:
         rows = list(csv.DictReader(table))
     by_run: dict[tuple[str, str, int], list[dict]] = {}
     for row in rows:
         by_run.setdefault((row["algo"], row["env"], int(row["seed"])), []).append(row)
-    return json.loads((DATA / f"{name}.json").read_text()), by_run
+    return json.loads(made.read_text()), by_run
 
 
 def evaluations_alone(algo: str, env: str, seed: int, up_to: int) -> list:

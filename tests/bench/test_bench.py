@@ -100,6 +100,29 @@ def test_bf16_is_refused_where_the_cpu_has_no_bf16_units(monkeypatch):
     assert "--precision bf16 is unavailable: this CPU has no bf16 matrix units" in result.output
 
 
+def test_bf16_and_an_unknown_instruction_set_are_refused_under_isa():
+    capped = igx("bench", "--isa", "avx2", "--precision", "bf16")
+    assert capped.exit_code == 2
+    assert "--precision bf16 is unavailable with --isa avx2: AVX2 has no bf16 matrix instructions" in capped.output
+    unknown = igx("bench", "--isa", "sse2")
+    assert unknown.exit_code == 2 and "native" in unknown.output and "avx2" in unknown.output
+    assert "Traceback" not in capped.output + unknown.output
+
+
+def test_a_child_under_isa_avx2_runs_avx2_kernels():
+    """The cap reaches the measuring process: ATen dispatches AVX2 kernels there. The control: an
+    uncapped child runs this CPU's own (the same as this process's, AVX2 or above)."""
+    from igx.bench.runner import Measurement, child_environment, run_child
+
+    steps = Measurement("env_steps", "env_steps", {"ns": [4], "seconds": 0.05, "repeats": 1}, "env steps")
+    capped = run_child(steps, core=None, isa="avx2")["process"]["cpu_capability"]
+    native = run_child(steps, core=None)["process"]["cpu_capability"]
+    assert capped == "AVX2"
+    assert native == torch.backends.cpu.get_cpu_capability()
+    environment = child_environment("avx2")
+    assert (environment["MKL_ENABLE_INSTRUCTIONS"], environment["ONEDNN_MAX_CPU_ISA"]) == ("AVX2", "AVX2")
+
+
 def test_projection_adds_up_runs_over_jobs():
     from igx.agents.spec import figure2_ids
     from igx.bench.projection import algorithm_speeds, grid_hours
