@@ -33,8 +33,8 @@ __all__ = ["run_command", "resume_command", "execute", "ExecutorKind", "batch_si
 
 
 def run_command(
-    algo: Optional[str] = typer.Option(None, "--algo", "-a", autocompletion=complete_algorithm, help="Algorithm id or alias (see `igx algos`)."),
-    env: Optional[str] = typer.Option(None, "--env", "-e", autocompletion=complete_environment, help="Environment id or gymnasium id (see `igx envs`)."),
+    algo: Optional[list[str]] = typer.Option(None, "--algo", "-a", autocompletion=complete_algorithm, help="Algorithm id or alias (see `igx algos`); repeatable: every --algo x every --env."),
+    env: Optional[list[str]] = typer.Option(None, "--env", "-e", autocompletion=complete_environment, help="Environment id or gymnasium id (see `igx envs`); repeatable."),
     figure: Optional[int] = typer.Option(None, "--figure", help="Queue the paper's Figure-2 grid (every panel x the 9 algorithms); --algo/--env narrow it."),
     minigrid: bool = typer.Option(False, "--minigrid", help="With --figure 2: only the eight Minigrid panels."),
     vizdoom: bool = typer.Option(False, "--vizdoom", help="With --figure 2: only the two ViZDoom panels."),

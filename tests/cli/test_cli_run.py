@@ -82,6 +82,30 @@ def test_figure2_grid_queues_every_panel_and_narrows(igx_home):
         assert bad.exit_code == 2 and fragment in bad.output
 
 
+def test_repeated_algo_and_env_train_every_pair_and_a_bad_one_queues_nothing(igx_home):
+    """--algo and --env repeat: every --algo x every --env (once each, aliases included), with --figure 2
+    too; a name that is not valid anywhere in the list is refused before anything is queued."""
+    tiny = ("--frames", "2048", "--eval-every", "2048", "--set", "eval_episodes=8", "--jobs", "2")
+    result = igx("run", "--algo", "ppo", "--algo", "bc", "--algo", "teacher_distill", "--env", "example_1",
+                 "--env", "example_2", *tiny)
+    assert result.exit_code == 0, result.output
+    pairs = sorted((r["algo"], r["env"]) for r in igx_json("ls", "--json"))
+    assert pairs == [("ppo", "example_1"), ("ppo", "example_2"), ("teacher_distill", "example_1"),
+                     ("teacher_distill", "example_2")]
+    narrowed = igx("run", "--figure", "2", "--minigrid", "--env", "single_branch", "--env", "open", "--algo", "ppo",
+                   "--algo", "elf", *tiny)
+    assert narrowed.exit_code == 0, narrowed.output
+    grid = sorted((r["algo"], r["env"]) for r in igx_json("ls", "--json") if r["env"] in ("single_branch", "open"))
+    assert grid == [("elf", "open"), ("elf", "single_branch"), ("ppo", "open"), ("ppo", "single_branch")]
+    before = igx_json("ls", "--json")
+    for args, fragment in ((("--algo", "ppo", "--algo", "nope", "--env", "example_1"), "nope"),
+                           (("--algo", "ppo", "--env", "example_1", "--env", "nowhere"), "nowhere"),
+                           (("--figure", "2", "--algo", "ppo", "--algo", "cosil"), "not in Figure 2")):
+        bad = igx("run", *args, *tiny)
+        assert bad.exit_code == 2 and fragment in bad.output and "Traceback" not in bad.output
+    assert igx_json("ls", "--json") == before
+
+
 def test_seeds_train_together_by_default_and_bf16_is_a_group_of_its_own(igx_home):
     base = ("run", "--algo", "ppo", "--env", "example_1", "--seeds", "4", "--frames", "4096", "--eval-every", "2048",
             *SMALL, "--jobs", "2")
