@@ -116,11 +116,15 @@ def bundle_command(
     status: Optional[str] = STATUS_OPTION, algo: Optional[str] = ALGO_OPTION, env: Optional[str] = ENV_OPTION,
     group: Optional[str] = GROUP_OPTION, tags: Optional[list[str]] = TAG_OPTION,
     checkpoints: bool = typer.Option(False, "--checkpoints", help="Also carry each run's recorded checkpoint file."),
+    with_metrics: bool = typer.Option(True, "--metrics/--no-metrics",
+                                      help="--no-metrics leaves the training metrics out (losses, episode statistics:"
+                                           " most of a bundle's size); the evaluations that `igx compare` reads"
+                                           " still travel, and a later bundle with metrics adds them."),
 ) -> None:
     """Write the selected runs to a bundle that `igx import FILE` reads into another registry.
 
-    It carries each run's configuration, status history, evaluations, training metrics, tags and
-    notes, and with --checkpoints its recorded checkpoint; the other registry may be SQLite or
+    It carries each run's configuration, status history, evaluations, training metrics (unless
+    --no-metrics), tags and notes, and with --checkpoints its recorded checkpoint; the other registry may be SQLite or
     PostgreSQL. Merging the registries of several machines: export a bundle on each, import them
     all into one. The bundle is a zip of manifest.json (format igx-bundle, version 1) and JSON-lines
     tables, one per registry table (README, "Exports and imports"). Runs keep their ids."""
@@ -130,7 +134,8 @@ def bundle_command(
     runs = select_runs(registry, ids, status, algo, env, group, tags)
     if not runs:
         return
-    counts = write_bundle(registry, [run.id for run in runs], file, with_checkpoints=checkpoints)
+    counts = write_bundle(registry, [run.id for run in runs], file, with_checkpoints=checkpoints,
+                          with_metrics=with_metrics)
     for problem in counts.missing_checkpoints:
         output.notice(f"checkpoint not carried: {problem}")
     rows = counts.rows

@@ -4,6 +4,7 @@ A bundle is a zip file (format `igx-bundle`, version 1) holding:
 
     manifest.json       {"format": "igx-bundle", "format_version": 1, "created_at", "igx_version",
                          "schema_version", "exported_from": {"host"}, "checkpoints": bool,
+                         "metrics": bool (false: written with --no-metrics, metrics.jsonl empty),
                          "tables": {name: {"file", "rows"}}}
     runs.jsonl          one JSON object per run: every column of the registry's `runs` table,
                         plus "effective_status" (what its registry read) and, with
@@ -65,28 +66,30 @@ class BundleCounts:
 # -- writing ---------------------------------------------------------------------------------
 
 
-def write_bundle(registry, run_ids: list[str], path: Path, *, with_checkpoints: bool = False) -> BundleCounts:
-    """Write the runs `run_ids` (and their checkpoints if asked) to the bundle `path`, replacing
-    it only once complete."""
+def write_bundle(registry, run_ids: list[str], path: Path, *, with_checkpoints: bool = False,
+                 with_metrics: bool = True) -> BundleCounts:
+    """Write the runs `run_ids` (and their checkpoints if asked; their training metrics unless
+    asked not to) to the bundle `path`, replacing it only once complete."""
     path = path.expanduser().absolute()
     if not path.parent.is_dir() or path.is_dir():
         why = "it is a directory" if path.is_dir() else "its directory does not exist"
         raise ConfigError(f"cannot write bundle {path}: {why}")
     counts = BundleCounts(rows={"runs": 0, **{name: 0 for name in CHILD_TABLES}})
     try:
-        _write_archive(registry, sorted(run_ids), path, counts, with_checkpoints)
+        _write_archive(registry, sorted(run_ids), path, counts, with_checkpoints, with_metrics)
     except OSError as exc:  # a full disk, a directory we may not write in
         raise ConfigError(f"cannot write bundle {path}: {exc.strerror or exc}") from exc
     return counts
 
 
-def _write_archive(registry, run_ids: list[str], path: Path, counts: BundleCounts, with_checkpoints: bool) -> None:
+def _write_archive(registry, run_ids: list[str], path: Path, counts: BundleCounts, with_checkpoints: bool,
+                   with_metrics: bool) -> None:
     with tempfile.TemporaryDirectory(dir=path.parent, prefix=".igx-bundle-") as scratch:
         folder = Path(scratch)
-        carried = _write_tables(registry, run_ids, folder, counts, with_checkpoints)
+        carried = _write_tables(registry, run_ids, folder, counts, with_checkpoints, with_metrics)
         archive = folder / "bundle.zip"
         with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as bundle:
-            bundle.writestr(MANIFEST, json.dumps(_manifest(counts, with_checkpoints), indent=2) + "\n")
+            bundle.writestr(MANIFEST, json.dumps(_manifest(counts, with_checkpoints, with_metrics), indent=2) + "\n")
             for name in ("runs", *CHILD_TABLES):
                 bundle.write(folder / f"{name}.jsonl", f"{name}.jsonl")
             for member, source in carried:  # a checkpoint is a zip already: stored, not deflated
@@ -94,7 +97,7 @@ def _write_archive(registry, run_ids: list[str], path: Path, counts: BundleCount
         os.replace(archive, path)
 
 
-def _write_tables(registry, run_ids, folder: Path, counts: BundleCounts, with_checkpoints: bool):
+def _write_tables(registry, run_ids, folder: Path, counts: BundleCounts, with_checkpoints: bool, with_metrics: bool):
     carried: list[tuple[str, Path]] = []
     files = {name: open(folder / f"{name}.jsonl", "w", encoding="utf-8") for name in ("runs", *CHILD_TABLES)}
     try:
@@ -107,7 +110,7 @@ def _write_tables(registry, run_ids, folder: Path, counts: BundleCounts, with_ch
                     line["checkpoint_file"] = member
                     carried.append((member, folder / member))
             _write_line(files["runs"], line, counts, "runs")
-            for name, rows in _children(data).items():
+            for name, rows in _children(data, with_metrics).items():
                 table, skip = CHILD_TABLES[name]
                 for row in rows:
                     _write_line(files[name], encode_row(table, {"run_id": data.id, **row}, skip), counts, name)
@@ -118,11 +121,14 @@ def _write_tables(registry, run_ids, folder: Path, counts: BundleCounts, with_ch
     return carried
 
 
-def _children(data: RunData) -> dict[str, list[dict]]:
+def _children(data: RunData, with_metrics: bool = True) -> dict[str, list[dict]]:
+    # without metrics the table is there and empty: an import adds no metric rows, and a later
+    # bundle with them extends the same runs (igx/runs/imports.py adds the points a run lacks)
     return {
         "events": data.events,
         "evaluations": data.evaluations,
-        "metrics": [{"key": key, "frames": frames, "value": value} for key, frames, value in data.metrics],
+        "metrics": [{"key": key, "frames": frames, "value": value} for key, frames, value in data.metrics]
+        if with_metrics else [],
         "tags": [{"key": key, "value": value} for key, value in data.tags.items()],
         "notes": data.notes,
     }
@@ -167,7 +173,7 @@ def sha256_of_file(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _manifest(counts: BundleCounts, with_checkpoints: bool) -> dict:
+def _manifest(counts: BundleCounts, with_checkpoints: bool, with_metrics: bool = True) -> dict:
     import igx
     from igx.runs.migrations import schema_version
 
@@ -179,5 +185,6 @@ def _manifest(counts: BundleCounts, with_checkpoints: bool) -> dict:
         "schema_version": schema_version(),
         "exported_from": {"host": socket.gethostname()},
         "checkpoints": with_checkpoints,
+        "metrics": with_metrics,
         "tables": {name: {"file": f"{name}.jsonl", "rows": rows} for name, rows in counts.rows.items()},
     }

@@ -84,6 +84,34 @@ def test_a_later_bundle_extends_the_runs_an_earlier_one_brought(homes, tmp_path)
         assert table_sizes(target) == sizes
 
 
+def test_a_bundle_without_metrics_carries_the_evaluations_and_a_full_one_adds_the_metrics(homes, tmp_path):
+    source = homes.use("source")
+    run_id = add_group(source, env="example_1", algo="ppo", seeds=[0], points=3, status="finished")[0]
+    assert source.metrics(run_id)  # a control: the source has metrics to leave out
+    light, full = tmp_path / "light.zip", tmp_path / "full.zip"
+    assert igx("export", "bundle", str(light), "--no-metrics").exit_code == 0
+    assert igx("export", "bundle", str(full)).exit_code == 0
+    with zipfile.ZipFile(light) as bundle:
+        manifest = json.loads(bundle.read("manifest.json"))
+        assert bundle.read("metrics.jsonl") == b""
+    assert manifest["metrics"] is False and manifest["tables"]["metrics"]["rows"] == 0
+    assert manifest["tables"]["evaluations"]["rows"] == 3
+
+    target = homes.use("target")
+    assert igx_json("import", str(light), "--json")["created"] == [run_id]
+    assert target.evaluations(run_id) == source.evaluations(run_id) and target.metrics(run_id) == []
+    assert target.get(run_id).status == "finished"
+    assert igx_json("import", str(full), "--json")["extended"] == [run_id]
+    assert metric_rows(target, run_id) == metric_rows(source, run_id)
+    assert igx_json("import", str(light), "--json")["unchanged"] == [run_id]  # leaving out is not a conflict
+    assert metric_rows(target, run_id) == metric_rows(source, run_id)
+
+
+def metric_rows(registry, run_id: str) -> list[tuple]:
+    """Comparable metric rows: a logged NaN (which equals nothing) as None."""
+    return [(key, frames, None if math.isnan(value) else value) for key, frames, value in registry.metrics(run_id)]
+
+
 def test_conflicts_and_damaged_bundles_are_refused_with_nothing_written(homes, tmp_path):
     source = homes.use("source")
     ids = add_group(source, env="example_1", algo="ppo", seeds=[0, 1], group="ab12")
