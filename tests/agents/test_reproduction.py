@@ -3,7 +3,8 @@
 A run committed with its curves (`igx export curves`) is trained again here from scratch, alone,
 over a prefix of its training, and every evaluation point of the prefix must equal the committed
 one exactly (return mean and spread, episode length, success rate, episodes). The committed
-runs trained in groups (of ten, and of four in the Figure-2 grid); each seed trains alone here (a seed's results do not depend on its
+runs trained in groups (of ten, and of four in the published Figure 2, docs/reproduction/minigrid/);
+each seed trains alone here (a seed's results do not depend on its
 group: docs/design.md "The group invariant: results do not depend on how a run is trained"). The
 prefix is identical to the committed run by construction: the same resolved configuration,
 frame budget included, stepped by the training loop's own evaluation schedule.
@@ -84,16 +85,23 @@ def differences(points: list, rows: list[dict]) -> list[str]:
     return found
 
 
-# (curves, algo, env, seed): a seed of a 10-seed group, and runs of 4-seed groups of the Figure-2
-# grid: ELF (two streams, 4,096 frames an update), Teacher Distill then PPO (its phase switch
-# depends on the whole budget, which the prefix keeps), ADVISOR, and another map
+# (curves, algo, env, seed): two seeds of a 10-seed group, and runs of the published Minigrid Figure 2
+# (4-seed groups) from both of its halves (the grid was resumed at another commit, see its info.json):
+# ELF (two streams, 4,096 frames an update), Teacher Distill then PPO (its phase switch depends on
+# the whole budget, which the prefix keeps), ADVISOR, Teacher Distill, N-Distill+R, Expert Matching
+# Reward+R, On-Policy Distill+R and PPO, on six of the eight maps
 CASES = [
     ("ppo-late_explore-10-seeds", "ppo", "late_explore", 0),
     ("ppo-late_explore-10-seeds", "ppo", "late_explore", 7),
-    ("figure2-minigrid-4-seeds", "elf", "single_branch", 1),
-    ("figure2-minigrid-4-seeds", "teacher_distill_ppo", "single_branch", 2),
-    ("figure2-minigrid-4-seeds", "advisor", "single_branch", 3),
-    ("figure2-minigrid-4-seeds", "teacher_distill", "backtrack_1", 0),
+    ("figure2-minigrid", "elf", "single_branch", 1),
+    ("figure2-minigrid", "teacher_distill_ppo", "single_branch", 2),
+    ("figure2-minigrid", "advisor", "single_branch", 3),
+    ("figure2-minigrid", "teacher_distill", "backtrack_1", 0),
+    ("figure2-minigrid", "expert_matching_r", "early_explore_1", 2),
+    ("figure2-minigrid", "elf", "late_explore", 1),
+    ("figure2-minigrid", "n_distill_r", "early_explore_3", 3),
+    ("figure2-minigrid", "on_policy_distill_r", "open", 0),
+    ("figure2-minigrid", "ppo", "open", 2),
 ]
 
 
