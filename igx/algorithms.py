@@ -36,6 +36,8 @@ ALGORITHM_NAMES: tuple[AlgorithmName, ...] = (
     AlgorithmName("teacher_distill_ppo", "Teacher Distill then PPO", ("bc_then_ppo",)),
     # docs/decisions.md "COSIL is an extra outside Figure 2"
     AlgorithmName("cosil", "COSIL (extra, not in Table 1)", in_figure2=False),
+    # docs/decisions.md "N-Distill+R's reward is per environment": the original's, for the ablation
+    AlgorithmName("n_distill_r_env_mean", "N-Distill+R, reward averaged over envs (extra)", in_figure2=False),
 )
 _BY_ID = {name.id: name for name in ALGORITHM_NAMES}
 

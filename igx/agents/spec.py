@@ -149,6 +149,13 @@ ALGORITHMS: tuple[Algorithm, ...] = (
               coefficients={"cosil_coef": 0.05},
               streams=(policy_stream((PG, VALUE, ENTROPY), (ENV, Term("expert_log_prob", "cosil_coef"))),),
               notes="Reward r + 0.05 log pi(a_E | s) per env; no cross-entropy loss. An extra, outside Figure 2."),
+    Algorithm("n_distill_r_env_mean",
+              coefficients={"expert_coef": 0.1, "n_distill_reward_coef": 0.05},
+              streams=(policy_stream((PG, VALUE, EXPERT_CE, ENTROPY),
+                                     (ENV, Term("expert_log_prob_env_mean", "n_distill_reward_coef")),
+                                     immediate_excluded=("expert_log_prob_env_mean",)),),
+              notes="N-Distill+R as the original code ran it: the 0.05 CE reward of a step is the mean over "
+                    "its envs, the same for all of them. An extra, outside Figure 2, to measure the correction."),
 )
 
 # Coefficients every algorithm reads (docs/reference.md "Training defaults"); an algorithm's own

@@ -105,6 +105,12 @@ def expert_log_prob(rollout: RolloutView) -> torch.Tensor:
     return rollout.expert_log_prob
 
 
+def expert_log_prob_env_mean(rollout: RolloutView) -> torch.Tensor:
+    """The mean over a step's envs of log pi(a_E | s_t), every env given that one value: N-Distill+R's
+    reward as the original computed it (a cross-entropy with the default mean reduction)."""
+    return rollout.expert_log_prob.mean(dim=1, keepdim=True).expand_as(rollout.expert_log_prob)
+
+
 def peer_value_shaping(rollout: RolloutView) -> torch.Tensor:
     """ELF: V_F(s_{t+1}) - V_F(s_t), undiscounted, zeroed on terminal steps (s_{t+1} would be the
     next episode's start); a truncated step uses the true final observation for s_{t+1}."""
@@ -116,6 +122,7 @@ REWARD_TERMS: dict[str, Callable[[RolloutView], torch.Tensor]] = {
     "env_reward": env_reward,
     "expert_match": expert_match,
     "expert_log_prob": expert_log_prob,
+    "expert_log_prob_env_mean": expert_log_prob_env_mean,
     "peer_value_shaping": peer_value_shaping,
 }
 

@@ -55,6 +55,7 @@ LOOKS: dict[str, tuple[str, str, str]] = {
     "elf": ("#009E73", "-", "*"),  # bluish green, 0.42
     "teacher_distill_ppo": ("#332288", "--", "p"),  # Tol's indigo, 0.20
     "cosil": ("#999933", "-", "h"),  # Tol's olive, 0.55
+    "n_distill_r_env_mean": ("#AA4499", "-.", "d"),  # Tol's purple, 0.42 (N-Distill+R's line style)
 }
 
 

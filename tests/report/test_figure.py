@@ -254,7 +254,7 @@ STYLES = [*grid.FIGURE2_ALGORITHMS, *grid.EXTRA_ALGORITHMS]
 
 
 def test_every_algorithm_has_its_own_style_and_reads_in_greyscale():
-    assert len(STYLES) == 10
+    assert len(STYLES) == 11  # the nine of Figure 2 and two extras
     assert len({(to_rgb(s.color), str(s.linestyle), s.marker) for s in STYLES}) == len(STYLES)
     for a, b in itertools.combinations(STYLES, 2):
         same_grey = abs(luminance(a.color) - luminance(b.color)) <= 0.08
