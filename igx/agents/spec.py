@@ -87,6 +87,13 @@ def policy_stream(losses, rewards=(), data_policy="learner", **kw) -> Stream:
     return Stream("policy", "policy", data_policy, tuple(losses), tuple(rewards), **kw)
 
 
+def n_distill_stream(expert_reward: str) -> Stream:
+    """N-Distill+R's: PPO with 0.1 CE, reward r + 0.05 x `expert_reward`, whose own step is taken
+    out of the advantage after GAE (-H_{t+1} + r_t)."""
+    return policy_stream((PG, VALUE, EXPERT_CE, ENTROPY), (ENV, Term(expert_reward, "n_distill_reward_coef")),
+                         immediate_excluded=(expert_reward,))
+
+
 ALGORITHMS: tuple[Algorithm, ...] = (
     Algorithm("ppo",
               streams=(policy_stream((PG, VALUE, ENTROPY), (ENV,)),),
@@ -103,9 +110,7 @@ ALGORITHMS: tuple[Algorithm, ...] = (
               notes="PPO plus 0.1 x cross-entropy to the expert on the learner's own states."),
     Algorithm("n_distill_r",
               coefficients={"expert_coef": 0.1, "n_distill_reward_coef": 0.05},
-              streams=(policy_stream((PG, VALUE, EXPERT_CE, ENTROPY),
-                                     (ENV, Term("expert_log_prob", "n_distill_reward_coef")),
-                                     immediate_excluded=("expert_log_prob",)),),
+              streams=(n_distill_stream("expert_log_prob"),),
               notes="Reward r - 0.05 CE per env (the original averaged it over envs); the own step's "
                     "CE is removed from the advantage after GAE (-H_{t+1} + r_t)."),
     Algorithm("expert_matching_r",
@@ -151,9 +156,7 @@ ALGORITHMS: tuple[Algorithm, ...] = (
               notes="Reward r + 0.05 log pi(a_E | s) per env; no cross-entropy loss. An extra, outside Figure 2."),
     Algorithm("n_distill_r_env_mean",
               coefficients={"expert_coef": 0.1, "n_distill_reward_coef": 0.05},
-              streams=(policy_stream((PG, VALUE, EXPERT_CE, ENTROPY),
-                                     (ENV, Term("expert_log_prob_env_mean", "n_distill_reward_coef")),
-                                     immediate_excluded=("expert_log_prob_env_mean",)),),
+              streams=(n_distill_stream("expert_log_prob_env_mean"),),
               notes="N-Distill+R as the original code ran it: the 0.05 CE reward of a step is the mean over "
                     "its envs, the same for all of them. An extra, outside Figure 2, to measure the correction."),
 )

@@ -69,11 +69,24 @@ def test_peer_value_shaping_is_zero_on_terminal_steps():
     assert terms.peer_value_shaping(view)[0].tolist() == pytest.approx([0.5, 0.0])
 
 
-def test_n_distill_skip_immediate_reward_against_hand_computation():
-    """r~_t = r_t + c * logpi(a_E); after GAE, A_t - c * logpi_t(a_E): only future CE terms stay."""
+def stream_batch(algo: str, env_r, logp_e, values, next_values, done):
+    """The trainer's shaped rewards and advantages for a hand-made (T, N) rollout of `algo`."""
     from igx.agents.config import resolve
     from igx.agents.rollout import Rollout
     from igx.agents.trainer import Trainer
+
+    config = resolve(algo, "example_1", "graph", {}).config
+    trainer = Trainer({**config, "seed": 0}, 0)
+    shape = tuple(env_r.shape)
+    rollout = Rollout(obs={}, actions=torch.zeros(shape, dtype=torch.long), log_probs=torch.zeros(shape), values=values,
+                      next_values=next_values, env_rewards=env_r, terminated=done, truncated=torch.zeros_like(done),
+                      expert=torch.ones(shape, dtype=torch.long), expert_log_prob=logp_e,
+                      controlled=torch.ones(shape, dtype=torch.bool), last_obs={}, truncations=[])
+    return trainer.advantages(trainer.streams[0], rollout)
+
+
+def test_n_distill_skip_immediate_reward_against_hand_computation():
+    """r~_t = r_t + c * logpi(a_E); after GAE, A_t - c * logpi_t(a_E): only future CE terms stay."""
 
     env_r, logp_e, c = torch.tensor([[0.0], [1.0]]), torch.tensor([[-1.0], [-3.0]]), 0.05
     values, next_values = torch.tensor([[0.1], [0.2]]), torch.tensor([[0.2], [0.0]])
@@ -85,13 +98,7 @@ def test_n_distill_skip_immediate_reward_against_hand_computation():
     skipped = advantages - c * logp_e
     assert skipped.squeeze(1).tolist() == pytest.approx([0.709325, 0.8], abs=1e-6)
     # and the trainer applies exactly this transform to a rollout with these records
-    config = resolve("n_distill_r", "example_1", "graph", {}).config
-    trainer = Trainer({**config, "seed": 0}, 0)
-    rollout = Rollout(obs={}, actions=torch.zeros(2, 1, dtype=torch.long), log_probs=torch.zeros(2, 1), values=values,
-                      next_values=next_values, env_rewards=env_r, terminated=done, truncated=torch.zeros_like(done),
-                      expert=torch.ones(2, 1, dtype=torch.long), expert_log_prob=logp_e,
-                      controlled=torch.ones(2, 1, dtype=torch.bool), last_obs={}, truncations=[])
-    batch = trainer.advantages(trainer.streams[0], rollout)
+    batch = stream_batch("n_distill_r", env_r, logp_e, values, next_values, done)
     rewards, trainer_advantages, returns = batch.rewards, batch.advantages, batch.returns
     assert rewards.squeeze(1).tolist() == pytest.approx([-0.05, 0.85])
     assert trainer_advantages.squeeze(1).tolist() == pytest.approx([0.709325, 0.8], abs=1e-6)
@@ -101,9 +108,6 @@ def test_n_distill_skip_immediate_reward_against_hand_computation():
 def test_the_original_n_distill_reward_is_the_mean_over_a_steps_envs():
     """n_distill_r_env_mean (the original's mean-reduced CE): every env of a step gets the mean of
     that step's log pi(a_E), and that mean is what the skip takes out of the advantage."""
-    from igx.agents.config import resolve
-    from igx.agents.rollout import Rollout
-    from igx.agents.trainer import Trainer
 
     assert terms.expert_log_prob_env_mean(rollout_view()).tolist() == [[-1.25, -1.25]]
     env_r, logp_e, c = torch.tensor([[0.0, 0.0], [1.0, 0.0]]), torch.tensor([[-1.0, -3.0], [-2.0, -4.0]]), 0.05
@@ -113,16 +117,8 @@ def test_the_original_n_distill_reward_is_the_mean_over_a_steps_envs():
     shaped = env_r + c * mean  # by hand: [[-0.1, -0.1], [0.85, -0.15]]
     assert shaped.flatten().tolist() == pytest.approx([-0.1, -0.1, 0.85, -0.15])
     expected, _ = compute_gae(shaped, values, next_values, done, torch.zeros_like(done), 0.99, 0.95)
-    config = resolve("n_distill_r_env_mean", "example_1", "graph", {}).config
-    trainer = Trainer({**config, "seed": 0}, 0)
-    rollout = Rollout(obs={}, actions=torch.zeros(2, 2, dtype=torch.long), log_probs=torch.zeros(2, 2), values=values,
-                      next_values=next_values, env_rewards=env_r, terminated=done, truncated=torch.zeros_like(done),
-                      expert=torch.ones(2, 2, dtype=torch.long), expert_log_prob=logp_e,
-                      controlled=torch.ones(2, 2, dtype=torch.bool), last_obs={}, truncations=[])
-    batch = trainer.advantages(trainer.streams[0], rollout)
+    batch = stream_batch("n_distill_r_env_mean", env_r, logp_e, values, next_values, done)
     assert batch.rewards.flatten().tolist() == pytest.approx(shaped.flatten().tolist())
     assert batch.advantages.flatten().tolist() == pytest.approx((expected - c * mean).flatten().tolist(), abs=1e-6)
-    per_env = resolve("n_distill_r", "example_1", "graph", {}).config  # a control: the default differs
-    default = Trainer({**per_env, "seed": 0}, 0)
-    per_env_rewards = default.advantages(default.streams[0], rollout).rewards.flatten().tolist()
-    assert per_env_rewards == pytest.approx((env_r + c * logp_e).flatten().tolist())
+    default = stream_batch("n_distill_r", env_r, logp_e, values, next_values, done)  # a control: the default differs
+    assert default.rewards.flatten().tolist() == pytest.approx((env_r + c * logp_e).flatten().tolist())
