@@ -3,6 +3,7 @@ instruction-set caps `igx bench --isa` measures under."""
 
 from __future__ import annotations
 
+import os
 import platform
 
 BF16_FLAGS = ("amx_bf16", "avx512_bf16")  # AMX tiles (Sapphire Rapids on), AVX-512 BF16 (Cooper Lake on)
@@ -17,6 +18,11 @@ def cpu_flags() -> set[str]:
     except OSError:
         pass
     return set()
+
+
+def usable_cores() -> list[int]:
+    """The cores this process may run on (its affinity; all of them where the OS has none)."""
+    return sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else list(range(os.cpu_count() or 1))
 
 
 def cpu_model() -> str:

@@ -15,6 +15,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
+from igx.cpu import ISA_CAPS, usable_cores
+
 GROUP_SEEDS = 10  # a Figure-2 group: the paper's 10 seeds, trained together by one worker
 QUICK = {"repeats": 3, "seconds": 0.5, "burn_in": 0}
 FULL = {"repeats": 5, "seconds": 2.0, "burn_in": 32}  # burn-in: see igx.bench.training
@@ -47,10 +49,6 @@ class Measurement:
     kind: str  # a name in igx.bench.measure.MEASUREMENTS
     params: dict
     title: str  # what the progress line says
-
-
-def usable_cores() -> list[int]:
-    return sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else list(range(os.cpu_count() or 1))
 
 
 def make_options(quick: bool, repeats: int | None, seconds: float | None, burn_in: int | None,
@@ -131,7 +129,6 @@ def child_environment(isa: str = "native") -> dict[str, str]:
     """The parent's environment, one thread for every math library, the instruction set capped as
     `isa` says (igx.cpu.ISA_CAPS), igx importable."""
     import igx
-    from igx.cpu import ISA_CAPS
 
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", **ISA_CAPS[isa])
     root = str(Path(igx.__file__).resolve().parent.parent)

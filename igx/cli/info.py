@@ -6,7 +6,6 @@ torch.
 
 from __future__ import annotations
 
-import os
 import platform
 import subprocess
 from importlib import metadata
@@ -46,10 +45,9 @@ def igx_commit() -> str:
 
 
 def machine() -> dict:
-    from igx.cpu import bf16_units, cpu_model, vector_units
+    from igx.cpu import bf16_units, cpu_model, usable_cores, vector_units
 
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return {"cpu": cpu_model(), "cores_usable": usable, "vector_units": ", ".join(vector_units()) or "none",
+    return {"cpu": cpu_model(), "cores_usable": len(usable_cores()), "vector_units": ", ".join(vector_units()) or "none",
             "bf16_units": ", ".join(bf16_units()) or "none (--precision bf16 would be emulated)",
             "platform": platform.platform()}
 

@@ -31,10 +31,11 @@ def figure2_targets(algos: list[str], envs: list[str], minigrid: bool, vizdoom: 
     for env in chosen_envs:
         if env not in panels:
             raise ConfigError(f"{env} is not a Figure-2 panel of this selection; valid: {', '.join(panels)}")
-    chosen_algos = resolved_algorithms(algos) or spec.figure2_ids()
+    grid_algos = spec.figure2_ids()
+    chosen_algos = resolved_algorithms(algos) or grid_algos
     for algo in chosen_algos:
-        if algo not in spec.figure2_ids():
-            raise ConfigError(f"{algo} is not in Figure 2; valid: {', '.join(spec.figure2_ids())}")
+        if algo not in grid_algos:
+            raise ConfigError(f"{algo} is not in Figure 2; valid: {', '.join(grid_algos)}")
     return [Target(a, e, environments.get_env_info(e).family) for e in chosen_envs for a in chosen_algos]
 
 

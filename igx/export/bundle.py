@@ -101,7 +101,7 @@ def _write_tables(registry, run_ids, folder: Path, counts: BundleCounts, with_ch
     carried: list[tuple[str, Path]] = []
     files = {name: open(folder / f"{name}.jsonl", "w", encoding="utf-8") for name in ("runs", *CHILD_TABLES)}
     try:
-        for data in read_runs(registry, run_ids):
+        for data in read_runs(registry, run_ids, with_metrics=with_metrics):
             # a claim token fences one worker's writes in its own registry: it means nothing elsewhere
             line = {**encode_row(runs, data.row, skip=("claim_token",)), "effective_status": data.effective_status}
             if with_checkpoints:
@@ -110,7 +110,7 @@ def _write_tables(registry, run_ids, folder: Path, counts: BundleCounts, with_ch
                     line["checkpoint_file"] = member
                     carried.append((member, folder / member))
             _write_line(files["runs"], line, counts, "runs")
-            for name, rows in _children(data, with_metrics).items():
+            for name, rows in _children(data).items():
                 table, skip = CHILD_TABLES[name]
                 for row in rows:
                     _write_line(files[name], encode_row(table, {"run_id": data.id, **row}, skip), counts, name)
@@ -121,14 +121,13 @@ def _write_tables(registry, run_ids, folder: Path, counts: BundleCounts, with_ch
     return carried
 
 
-def _children(data: RunData, with_metrics: bool = True) -> dict[str, list[dict]]:
-    # without metrics the table is there and empty: an import adds no metric rows, and a later
-    # bundle with them extends the same runs (igx/runs/imports.py adds the points a run lacks)
+def _children(data: RunData) -> dict[str, list[dict]]:
+    # read without metrics (--no-metrics), a run's table is there and empty: an import adds no
+    # metric rows, and a later bundle with them extends the same runs (imports.py adds what a run lacks)
     return {
         "events": data.events,
         "evaluations": data.evaluations,
-        "metrics": [{"key": key, "frames": frames, "value": value} for key, frames, value in data.metrics]
-        if with_metrics else [],
+        "metrics": [{"key": key, "frames": frames, "value": value} for key, frames, value in data.metrics],
         "tags": [{"key": key, "value": value} for key, value in data.tags.items()],
         "notes": data.notes,
     }

@@ -67,8 +67,9 @@ class ImportReport:
 # -- reading ---------------------------------------------------------------------------------
 
 
-def read_runs(registry, run_ids: list[str]) -> Iterator[RunData]:
-    """The runs of `run_ids` in that order, READ_CHUNK at a time, each chunk one snapshot."""
+def read_runs(registry, run_ids: list[str], *, with_metrics: bool = True) -> Iterator[RunData]:
+    """The runs of `run_ids` in that order, READ_CHUNK at a time, each chunk one snapshot; without
+    their training metrics (most of a run's rows) where `with_metrics` is false."""
     for start in range(0, len(run_ids), READ_CHUNK):
         chunk = run_ids[start:start + READ_CHUNK]
 
@@ -76,13 +77,13 @@ def read_runs(registry, run_ids: list[str]) -> Iterator[RunData]:
             now = database_now(conn)
             rows = {row["id"]: dict(row) for row in conn.execute(sa.select(runs).where(runs.c.id.in_(chunk))).mappings()}
             found = {run_id: RunData(row, effective_status=effective_status(row, now)) for run_id, row in rows.items()}
-            _read_children(conn, found)
+            _read_children(conn, found, with_metrics)
             return [found[run_id] for run_id in chunk if run_id in found]
 
         yield from registry._db.read(read)
 
 
-def _read_children(conn: Connection, found: dict[str, RunData]) -> None:
+def _read_children(conn: Connection, found: dict[str, RunData], with_metrics: bool) -> None:
     ids = list(found)
     events = sa.select(status_events).where(status_events.c.run_id.in_(ids))
     for row in conn.execute(events.order_by(status_events.c.at, status_events.c.id)).mappings():
@@ -90,9 +91,10 @@ def _read_children(conn: Connection, found: dict[str, RunData]) -> None:
     points = sa.select(evaluations).where(evaluations.c.run_id.in_(ids)).order_by(evaluations.c.frames)
     for row in conn.execute(points).mappings():
         found[row["run_id"]].evaluations.append({name: row[name] for name in ("frames", *EVALUATION_FIELDS)})
-    series = sa.select(metrics).where(metrics.c.run_id.in_(ids)).order_by(metrics.c.key, metrics.c.frames)
-    for row in conn.execute(series).mappings():
-        found[row["run_id"]].metrics.append((row["key"], row["frames"], _number(row["value"])))
+    if with_metrics:
+        series = sa.select(metrics).where(metrics.c.run_id.in_(ids)).order_by(metrics.c.key, metrics.c.frames)
+        for row in conn.execute(series).mappings():
+            found[row["run_id"]].metrics.append((row["key"], row["frames"], _number(row["value"])))
     for row in conn.execute(sa.select(run_tags).where(run_tags.c.run_id.in_(ids)).order_by(run_tags.c.key)).mappings():
         found[row["run_id"]].tags[row["key"]] = row["value"]
     notes = sa.select(run_annotations).where(run_annotations.c.run_id.in_(ids))
