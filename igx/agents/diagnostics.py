@@ -17,7 +17,6 @@ import numpy as np
 import torch
 
 from igx.agents.rollout import Rollout
-from igx.agents.sampling import entropy, log_prob
 from igx.agents.terms import REWARD_TERMS, MinibatchView, RolloutView
 
 PREFIX = "diag/"
@@ -43,11 +42,11 @@ class UpdateStats:
     def minibatch(self, mb: MinibatchView, terms: dict, weights: dict, grad_norms: torch.Tensor) -> None:
         """One minibatch step: `weights` maps a weight's name to (values, is_mask)."""
         if "ppo_clip" in terms:
-            log_ratio = log_prob(mb.logits, mb.actions) - mb.old_log_prob
+            log_ratio = mb.action_log_prob() - mb.old_log_prob
             ratio = torch.exp(log_ratio)
             self.add("approx_kl", ((ratio - 1.0) - log_ratio).mean(dim=-1))
             self.add("clip_fraction", ((ratio - 1.0).abs() > mb.clip_eps).float().mean(dim=-1))
-        self.add("entropy", entropy(mb.logits).mean(dim=-1))
+        self.add("entropy", mb.entropy().mean(dim=-1))
         self.add("grad_norm", grad_norms)
         self.peak("grad_norm_max", grad_norms)
         for name, (values, _) in weights.items():

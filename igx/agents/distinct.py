@@ -63,25 +63,48 @@ class DistinctInputs:
         rank = torch.arange(len(distinct)) - first_of_seed[owner]
         inputs = self.firsts[distinct]  # flat sample indices, seed-major
         buckets, place = stack_buckets([inputs[start:start + count]
-                                        for start, count in zip(first_of_seed.tolist(), counts.tolist())])
+                                        for start, count in zip(first_of_seed.tolist(), counts.tolist())],
+                                       extra_stacks=1)
         # each row's place in the buckets' outputs laid end to end
         gather = (place[owner] + rank)[inverse]
         return DistinctRows(buckets, self.seeds, gather, int(counts.sum()))
 
 
-def stack_buckets(inputs: list[torch.Tensor]) -> tuple[list["Bucket"], torch.Tensor]:
+def stack_buckets(inputs: list[torch.Tensor], extra_stacks: int = 0) -> tuple[list["Bucket"], torch.Tensor]:
     """Each seed's distinct inputs (flat sample indices; none: the seed runs nothing) padded to
-    its `bucket_size` with its own first input, the seeds of one size as one Bucket; and each
-    seed's place, the index of its first output in the buckets' outputs laid end to end."""
+    its `bucket_size` with its own first input, as stacks of seeds of one size (Buckets); and each
+    seed's place, the index of its first output in the buckets' outputs laid end to end.
+
+    Two ways to stack, the same arithmetic (a seed's rounding does not depend on its stack): all
+    seeds of one size as one stack, whose parameters are gathered out of the group's stack; or one
+    stack per run of consecutive seeds of one size, whose parameters are views of it (no gather;
+    `bucket_parameters`). Runs are taken where they need at most `extra_stacks` stacks more than
+    sizes: a minibatch step (1) gathers with gradient, a gather whose backward (a zero tensor and
+    an index_add per parameter) costs more than one more small pass; acting (0) gathers without.
+    """
     sizes = {seed: bucket_size(len(mine)) for seed, mine in enumerate(inputs) if len(mine)}
+    by_size = [[seed for seed, own in sizes.items() if own == size] for size in sorted(set(sizes.values()))]
+    runs = seed_runs(sizes)
+    stacks = runs if len(runs) <= len(by_size) + extra_stacks else by_size
     buckets, place, start = [], torch.zeros(len(inputs), dtype=torch.int64), 0
-    for size in sorted(set(sizes.values())):
-        seeds = [seed for seed, own in sizes.items() if own == size]
+    for seeds in stacks:
+        size = sizes[seeds[0]]
         padded = [torch.cat([inputs[s], inputs[s][:1].expand(size - len(inputs[s]))]) for s in seeds]
         buckets.append(Bucket(torch.tensor(seeds), torch.cat(padded), size))
         place[seeds] = start + torch.arange(len(seeds)) * size
         start += len(seeds) * size
     return buckets, place
+
+
+def seed_runs(sizes: dict[int, int]) -> list[list[int]]:
+    """The seeds (in order) as maximal runs of consecutive seed numbers of one bucket size."""
+    runs: list[list[int]] = []
+    for seed in sorted(sizes):
+        if runs and runs[-1][-1] == seed - 1 and sizes[runs[-1][-1]] == sizes[seed]:
+            runs[-1].append(seed)
+        else:
+            runs.append([seed])
+    return runs
 
 
 def bucket_outputs(network, params: stacked.Params, obs: dict[str, torch.Tensor], buckets: list["Bucket"],
@@ -97,18 +120,40 @@ def bucket_outputs(network, params: stacked.Params, obs: dict[str, torch.Tensor]
 
 
 def bucket_parameters(params: stacked.Params, buckets: list["Bucket"], seeds: int) -> list[stacked.Params]:
-    """Each bucket's stack of parameters: the buckets' seeds gathered once, in bucket order, and
-    split. Gathering each bucket's seeds on its own would, in backward, scatter every bucket's
-    gradient into a zero tensor of the whole stack and add those up; a split's backward is one
-    concatenation. Where the buckets already hold the seeds in order, the stack is split as it is."""
+    """Each bucket's stack of parameters. Buckets of consecutive seeds in seed order (runs) take
+    views of the group's stack: one split, whose backward is one concatenation, and the seeds
+    between them (no inputs) split off unused. Otherwise the buckets' seeds are gathered once, in
+    bucket order, and split: gathering each bucket's seeds on its own would, in backward, scatter
+    every bucket's gradient into a zero tensor of the whole stack and add those up."""
+    pieces = run_pieces(buckets, seeds)
+    if pieces is not None:
+        sizes, used = pieces
+        split = {k: v.split(sizes) if len(sizes) > 1 else (v,) for k, v in params.items()}
+        return [{k: parts[i] for k, parts in split.items()} for i in used]
     order = torch.cat([bucket.seeds for bucket in buckets])
-    in_order = len(order) == seeds and bool(torch.equal(order, torch.arange(seeds)))
-    gathered = params if in_order else {k: v.index_select(0, order) for k, v in params.items()}
+    gathered = {k: v.index_select(0, order) for k, v in params.items()}
     sizes = [len(bucket.seeds) for bucket in buckets]
-    if len(sizes) == 1:
-        return [gathered]
     split = {k: v.split(sizes) for k, v in gathered.items()}
     return [{k: parts[i] for k, parts in split.items()} for i in range(len(buckets))]
+
+
+def run_pieces(buckets: list["Bucket"], seeds: int) -> tuple[list[int], list[int]] | None:
+    """Where every bucket holds consecutive seeds and the buckets follow in seed order: the sizes
+    that split the stack of `seeds` into the buckets and the seeds between them, and which pieces
+    are the buckets'. None otherwise."""
+    sizes, used, at = [], [], 0
+    for bucket in buckets:
+        first, count = int(bucket.seeds[0]), len(bucket.seeds)
+        if first < at or not torch.equal(bucket.seeds, torch.arange(first, first + count)):
+            return None
+        if first > at:
+            sizes.append(first - at)
+        used.append(len(sizes))
+        sizes.append(count)
+        at = first + count
+    if at < seeds:
+        sizes.append(seeds - at)
+    return sizes, used
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ its coefficient stays positive, as the papers write it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 import torch
@@ -33,11 +33,34 @@ class MinibatchView:
     clip_eps: float
     aux_logits: torch.Tensor | None = None
     peer: Callable[[], Outputs] | None = None  # the peer network on these observations, no gradient
+    computed: dict = field(default_factory=dict, repr=False)  # `shared` values, by name
+
+    def shared(self, name: str, compute: Callable[[], torch.Tensor]) -> torch.Tensor:
+        """`compute()`, computed once per minibatch for the loss terms and the diagnostics alike
+        (the per-sample log-probability of the action taken and the entropy: each a log-softmax
+        over the action axis, one of a step's costliest small ops).
+
+        Only a gradient-free reader (the diagnostics, under no_grad) is handed a value computed
+        before; a loss term always gets the value it computes itself, so each term keeps its own
+        node in the graph and the gradients are summed exactly as without the cache. The
+        diagnostics run after the terms: they read the terms' values, identical to a recomputation.
+        """
+        if not torch.is_grad_enabled() and name in self.computed:
+            return self.computed[name]
+        value = compute()
+        self.computed[name] = value
+        return value
+
+    def action_log_prob(self) -> torch.Tensor:
+        return self.shared("action_log_prob", lambda: log_prob(self.logits, self.actions))
+
+    def entropy(self) -> torch.Tensor:
+        return self.shared("entropy", lambda: entropy(self.logits))
 
 
 def ppo_clip(mb: MinibatchView) -> torch.Tensor:
     """-min(rho A, clip(rho, 1-eps, 1+eps) A); advantages are not normalised (as the original)."""
-    ratio = torch.exp(log_prob(mb.logits, mb.actions) - mb.old_log_prob)
+    ratio = torch.exp(mb.action_log_prob() - mb.old_log_prob)
     clipped = torch.clamp(ratio, 1.0 - mb.clip_eps, 1.0 + mb.clip_eps)
     return -torch.min(ratio * mb.advantages, clipped * mb.advantages)
 
@@ -49,7 +72,7 @@ def value_clipped(mb: MinibatchView) -> torch.Tensor:
 
 
 def entropy_bonus(mb: MinibatchView) -> torch.Tensor:
-    return -entropy(mb.logits)
+    return -mb.entropy()
 
 
 def expert_ce(mb: MinibatchView) -> torch.Tensor:

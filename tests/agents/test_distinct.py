@@ -13,7 +13,7 @@ import torch
 
 from igx.agents import stacked
 from igx.agents.config import resolve
-from igx.agents.distinct import DistinctInputs, bucket_size
+from igx.agents.distinct import DistinctInputs, bucket_outputs, bucket_size, seed_runs, stack_buckets
 from igx.agents.group import active_streams, collect_group
 from igx.agents.optimise import StackedLearner
 from igx.agents.trainer import Trainer
@@ -99,3 +99,68 @@ def test_a_stacked_layer_rounds_a_seed_alike_in_every_stack_size(precision, rows
             together = stacked.linear(x[:size], weight[:size], bias[:size])
             for s in range(size):
                 assert torch.equal(together[s], alone[s]), (size, s)
+
+
+def test_seed_runs_break_at_a_change_of_size_and_at_a_missing_seed():
+    assert seed_runs({0: 16, 1: 16, 2: 32, 3: 16, 5: 16, 6: 16}) == [[0, 1], [2], [3], [5, 6]]
+    assert seed_runs({}) == []
+
+
+def sample_lists(counts: list[int]) -> list[torch.Tensor]:
+    """Seed s's distinct inputs as `counts[s]` flat sample indices of its own (0: none)."""
+    return [torch.arange(count) + 1000 * seed for seed, count in enumerate(counts)]
+
+
+@pytest.mark.parametrize("counts, extra, expected", [
+    ([12, 12, 12, 12], 0, [[0, 1, 2, 3]]),  # one size: one stack, no gather either way
+    ([12, 12, 30, 12], 1, [[0, 1], [2], [3]]),  # runs: one stack more than sizes
+    ([12, 12, 30, 12], 0, [[0, 1, 3], [2]]),  # acting gathers instead
+    ([12, 30, 12, 30, 12], 1, [[0, 2, 4], [1, 3]]),  # runs would need three more stacks
+    ([12, 0, 12, 12], 1, [[0], [2, 3]]),  # a seed without inputs breaks a run
+    ([12, 0, 12, 12], 0, [[0, 2, 3]]),
+])
+def test_stacks_are_runs_where_they_cost_few_more_passes_than_sizes(counts, extra, expected):
+    buckets, place = stack_buckets(sample_lists(counts), extra_stacks=extra)
+    assert [bucket.seeds.tolist() for bucket in buckets] == expected
+    start = 0  # each seed's place: where its first output lies, the buckets laid end to end
+    for bucket in buckets:
+        for i, seed in enumerate(bucket.seeds.tolist()):
+            assert place[seed] == start + i * bucket.size
+            assert bucket.inputs[i * bucket.size].item() == 1000 * seed  # its own inputs, first first
+        start += len(bucket.seeds) * bucket.size
+
+
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_runs_and_gathered_stacks_give_every_seed_the_same_bits(precision):
+    """Seeds 0, 1 and 3 in one size, 2 in another: as runs (views of the group's stack, no
+    gather) and as stacks of one size (gathered) every output and every gradient is bit-equal."""
+    trainers, column = prepared_column("ppo", "late_explore", "minigrid", seeds=4)
+    network = trainers[0].networks[column[0].state.stream.network]
+    obs = {k: torch.stack([column[s].rollout.obs[k].reshape(-1, *column[s].rollout.obs[k].shape[2:])
+                           for s in range(4)]) for k in column[0].rollout.obs}
+    samples = column[0].rollout.num_samples
+    inputs = DistinctInputs(network, obs)
+    firsts = [torch.unique(inputs.labels[s * samples:(s + 1) * samples]) for s in range(4)]
+    counts = [6, 6, 12, 6]  # distinct inputs each (buckets 8, 8, 16, 8)
+    assert all(len(mine) >= count for mine, count in zip(firsts, counts))
+    chosen = [inputs.firsts[mine[:count]] for mine, count in zip(firsts, counts)]
+    results = []
+    for extra in (1, 0):
+        buckets, _ = stack_buckets(chosen, extra_stacks=extra)
+        params = stacked.stack_parameters([t.networks[column[0].state.stream.network] for t in trainers])
+        with stacked.precision_context(precision):
+            pieces = bucket_outputs(network, params, obs, buckets, 4)
+        by_seed = {}
+        for bucket, (logits, values, _) in zip(buckets, pieces):
+            for i, seed in enumerate(bucket.seeds.tolist()):
+                by_seed[seed] = (logits[i].float(), values[i].float())
+        loss = sum((logits.log_softmax(-1)[:, 0] * (s + 1)).sum() + (values ** 2).sum()
+                   for s, (logits, values) in by_seed.items())
+        grads = torch.autograd.grad(loss, list(params.values()))
+        results.append(([bucket.seeds.tolist() for bucket in buckets], by_seed, grads))
+    (runs, outs_runs, grads_runs), (sizes, outs_sizes, grads_sizes) = results
+    assert runs == [[0, 1], [2], [3]] and sizes == [[0, 1, 3], [2]]
+    for seed in range(4):
+        assert torch.equal(outs_runs[seed][0], outs_sizes[seed][0]) and torch.equal(outs_runs[seed][1], outs_sizes[seed][1])
+    for mine, other in zip(grads_runs, grads_sizes):
+        assert torch.equal(mine, other)

@@ -60,3 +60,27 @@ def test_sampling_follows_the_distribution_and_the_generator():
     assert freq.tolist() == pytest.approx([0.2, 0.5, 0.3], abs=0.015)
     again = sample_actions(logits, torch.Generator().manual_seed(1))
     assert torch.equal(draws, again)
+
+
+def test_a_shared_value_is_reused_only_by_gradient_free_readers():
+    """The diagnostics read the loss terms' log-probabilities and entropy instead of recomputing
+    them; a loss term always computes its own, so that each keeps its node in the graph."""
+    logits = torch.tensor([[0.3, -1.0, 2.0], [0.0, 0.5, -0.5]], requires_grad=True)
+    mb = view(logits, torch.tensor([2, 0]), torch.zeros(2), torch.ones(2))
+    calls = []
+
+    def computed():
+        calls.append(torch.is_grad_enabled())
+        return log_prob(mb.logits, mb.actions)
+
+    with torch.no_grad():
+        first = mb.shared("lp", computed)  # before any term: computed, without a graph
+    by_term = mb.shared("lp", computed)  # a term is not handed the gradient-free value
+    assert by_term.grad_fn is not None and first.grad_fn is None
+    assert mb.shared("lp", computed) is not by_term  # nor another term's
+    with torch.no_grad():
+        assert mb.shared("lp", computed) is not None and len(calls) == 3
+        assert mb.shared("lp", computed) is mb.computed["lp"]  # the diagnostics: the last term's value
+    assert calls == [False, True, True]
+    assert torch.equal(mb.action_log_prob(), log_prob(logits, mb.actions))
+    assert torch.equal(mb.entropy(), -terms.entropy_bonus(mb))
