@@ -46,6 +46,7 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
     run a worker in fp32, the 10-seed groups in fp32 (`grouped_factor`: their measured speed over
     one run's), and `best` = (mode, factor), the fastest mode measured."""
     train, eval_untrained, eval_bound = grid_seconds(speeds, evaluation)
+    eval_trained = trained_evaluation_seconds(speeds, evaluation)
 
     def hours(seconds: float) -> float:
         return seconds / jobs / SECONDS_PER_HOUR
@@ -64,7 +65,26 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
         "best_with_eval_untrained_policy": hours(train / factor + eval_untrained),
         "best_with_eval_time_limit_bound": hours(train / factor + eval_bound),
     })
+    if eval_trained is not None:
+        figures.update({
+            "with_eval_trained_policies": hours(train + eval_trained),
+            f"batch_seeds_{SEEDS}_with_eval_trained_policies": hours(train / grouped_factor + eval_trained),
+            "best_with_eval_trained_policies": hours(train / factor + eval_trained),
+        })
     return figures
+
+
+def trained_evaluation_seconds(speeds: dict[str, dict], evaluation: dict) -> float | None:
+    """One worker's seconds for the grid's evaluations at the cost measured on trained policies
+    (`trained_policies_s`: one evaluation averaged over a run, over the maps the bench trained),
+    for every map alike; None where the bench trained none. The estimate between the bounds: a
+    policy's episodes lengthen or shorten as it learns, and this books them as they were measured."""
+    from environments.minigrid.maps import MAPS
+
+    if evaluation.get("trained_policies_s") is None:
+        return None
+    evaluations_per_map = SEEDS * sum(evaluations_per_run(figure2_config(algo)) for algo in speeds)
+    return len(MAPS) * evaluations_per_map * evaluation["trained_policies_s"]
 
 
 def evaluations_per_run(config: dict) -> int:
@@ -124,7 +144,8 @@ def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
             f"--jobs {jobs} workers scale linearly, one core and one torch thread each (an otherwise idle machine)",
             "evaluation: 'untrained_policy' is the measured cost with the initial network (short episodes), "
             "'time_limit_bound' every episode running to the map's time limit (the costliest possible); "
-            "a trained policy lies between",
+            "a trained policy lies between; 'trained_policies' the cost measured on the bench's trained "
+            "policies (late_explore and open, averaged over a run), for every map",
             f"batch_seeds_{SEEDS} and best: training time scaled by the measured speed of {SEEDS} PPO seeds "
             "trained together in one process (best: the fastest precision measured) relative to one fp32 run, "
             "for every algorithm alike; where the bench measured trained policies (trained_policies), the "

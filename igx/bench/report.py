@@ -120,6 +120,10 @@ def projection_section(summary: dict) -> list[str]:
     lines.append(f"  best mode measured ({hours['best_mode']}): {hours['best_without_eval']:.1f} h without evaluation, "
                  f"{hours['best_with_eval_untrained_policy']:.1f} h to {hours['best_with_eval_time_limit_bound']:.1f} h "
                  "with it")
+    if "best_with_eval_trained_policies" in hours:
+        lines.append(f"  with evaluation at its cost measured on trained policies: {hours['with_eval_trained_policies']:.1f} h; "
+                     f"--batch-seeds {seeds} {hours[f'batch_seeds_{seeds}_with_eval_trained_policies']:.1f} h; "
+                     f"best mode {hours['best_with_eval_trained_policies']:.1f} h")
     lines += [f"  assumes {a}" for a in facts["assumptions"]]
     return lines
 

@@ -182,6 +182,9 @@ def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, tr
         modes[f"bf16, --batch-seeds {GROUP_SEEDS}"] = bf16_over_fp32 * finite_ratio(grouped, one_run)
     best = max(modes.items(), key=lambda item: item[1])
     grouped_factor = modes[f"fp32, --batch-seeds {GROUP_SEEDS}"]
+    costs = [t["run_average_evaluation_s"] for t in trained.values() if "run_average_evaluation_s" in t]
+    if costs:  # an evaluation as trained policies cost it, averaged over a run and the maps trained
+        evaluation = {**evaluation, "trained_policies_s": sum(costs) / len(costs)}
     return {"algorithms_fps": speeds,
             "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor, best),
             "projection": projection.grid_facts(speeds, jobs)}

@@ -265,3 +265,20 @@ def test_the_trained_group_is_measured_at_each_point_with_and_without_each_disti
         assert 1 <= p["distinct_inputs_per_minibatch"] < p["minibatch_size"]  # a rollout repeats its views
         assert positive_finite(min(p["evaluation_s"])) and positive_finite(min(p["checkpoint_s"]))
     assert result["training_group_s"] > 0
+
+
+def test_the_trained_policies_evaluation_cost_is_booked_for_every_run():
+    """The grid's evaluations at the cost the bench measured on its trained policies (averaged
+    over the maps it trained): 129 evaluations a run of 3600/129 s each are one more hour a run."""
+    from igx.bench.summary import projection_summary
+
+    measured = lambda value: {"fps": {"median": value}}  # noqa: E731
+    results = {"ppo/igx": measured(1000.0), "elf/igx": measured(500.0), "ppo/igx_grouped": measured(4000.0)}
+    cost = 3600.0 / 129
+    trained = {"late_explore": {"run_average_fps": {"distinct_inputs": 3000.0}, "run_average_evaluation_s": cost / 2},
+               "open": {"run_average_fps": {"distinct_inputs": 2000.0}, "run_average_evaluation_s": cost * 1.5}}
+    evaluation = {"max_steps": 162, "untrained_policy_s": 0.0, "time_limit_bound_s": 0.0}
+    hours = projection_summary(results, evaluation, 2, trained)["projection_hours"]
+    assert hours["with_eval_trained_policies"] == pytest.approx(hours["without_eval"] + 720 / 2)
+    assert hours["best_with_eval_trained_policies"] == pytest.approx(hours["best_without_eval"] + 720 / 2)
+    assert "with_eval_trained_policies" not in projection_summary(results, evaluation, 2, {})["projection_hours"]
