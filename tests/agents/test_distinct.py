@@ -35,6 +35,16 @@ def prepared_column(algo: str, env: str, family: str, seeds: int):
     return trainers, [mine[0] for mine in batches]
 
 
+def group_inputs(seeds: int):
+    """A prepared group's trainers, stream column, network, stacked observations (S, samples, ...)
+    and their distinct inputs."""
+    trainers, column = prepared_column("ppo", "late_explore", "minigrid", seeds=seeds)
+    network = trainers[0].networks[column[0].state.stream.network]
+    obs = {k: torch.stack([column[s].rollout.obs[k].reshape(-1, *column[s].rollout.obs[k].shape[2:])
+                           for s in range(seeds)]) for k in column[0].rollout.obs}
+    return trainers, column, network, obs, DistinctInputs(network, obs)
+
+
 def view_and_gradients(trainers, column, by_distinct_input: bool, rows: torch.Tensor):
     learner = StackedLearner.__new__(StackedLearner)
     learner.by_distinct_input = by_distinct_input
@@ -65,12 +75,8 @@ def test_the_distinct_pass_gives_the_full_passs_outputs_and_gradients(algo, env,
 
 
 def test_each_row_reads_its_own_seeds_output_of_its_own_input():
-    trainers, column = prepared_column("ppo", "late_explore", "minigrid", seeds=2)
-    network = trainers[0].networks[column[0].state.stream.network]
-    obs = {k: torch.stack([column[s].rollout.obs[k].reshape(-1, *column[s].rollout.obs[k].shape[2:])
-                           for s in range(2)]) for k in column[0].rollout.obs}
+    trainers, column, network, obs, inputs = group_inputs(seeds=2)
     samples = column[0].rollout.num_samples
-    inputs = DistinctInputs(network, obs)
     rows = torch.tensor([0, 5, 5, 17, samples + 3, samples + 3, samples + 40, samples])
     picked = inputs.of(rows)
     params = stacked.stack_parameters([t.networks[column[0].state.stream.network] for t in trainers])
@@ -134,12 +140,8 @@ def test_stacks_are_runs_where_they_cost_few_more_passes_than_sizes(counts, extr
 def test_runs_and_gathered_stacks_give_every_seed_the_same_bits(precision):
     """Seeds 0, 1 and 3 in one size, 2 in another: as runs (views of the group's stack, no
     gather) and as stacks of one size (gathered) every output and every gradient is bit-equal."""
-    trainers, column = prepared_column("ppo", "late_explore", "minigrid", seeds=4)
-    network = trainers[0].networks[column[0].state.stream.network]
-    obs = {k: torch.stack([column[s].rollout.obs[k].reshape(-1, *column[s].rollout.obs[k].shape[2:])
-                           for s in range(4)]) for k in column[0].rollout.obs}
+    trainers, column, network, obs, inputs = group_inputs(seeds=4)
     samples = column[0].rollout.num_samples
-    inputs = DistinctInputs(network, obs)
     firsts = [torch.unique(inputs.labels[s * samples:(s + 1) * samples]) for s in range(4)]
     counts = [6, 6, 12, 6]  # distinct inputs each (buckets 8, 8, 16, 8)
     assert all(len(mine) >= count for mine, count in zip(firsts, counts))
