@@ -20,7 +20,8 @@ PROGRESS_EVERY_ENV = "IGX_PROGRESS_EVERY"
 PROGRESS_EVERY_SECONDS = 30.0
 MAX_PROGRESS_EVERY = 7 * 86400.0
 
-JOBS_OPTION = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the number of cores).")
+JOBS_OPTION = typer.Option(None, "--jobs", "-j", help="Worker processes (default: the cores this process may run on,"
+                                                        " its CPU affinity: what taskset or a scheduler left it).")
 THREADS_OPTION = typer.Option(1, "--threads-per-run", help="torch threads per worker process.")
 BATCH_SEEDS_OPTION = typer.Option(
     None, "--batch-seeds",
@@ -40,7 +41,11 @@ class Precision(str, Enum):
 
 
 def default_jobs() -> int:
-    return max(1, os.cpu_count() or 1)
+    """A worker a core this process may use: under `taskset -c 0` or a cluster's CPU set the
+    machine's count would start more single-thread workers than cores."""
+    from igx.cpu import usable_cores
+
+    return max(1, len(usable_cores()))
 
 
 def open_registry():

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import igx as igx_package
 from clitools import igx_json
 from igx.cpu import bf16_units, cpu_flags
@@ -37,3 +39,14 @@ def test_info_never_loads_torch(tmp_path):
                           env={**os.environ, "IGX_HOME": str(tmp_path / "home")}, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "False"
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="no CPU affinity on this OS")
+def test_the_default_worker_count_is_the_cores_this_process_may_use():
+    """`--jobs` defaults to the cores of the process's CPU affinity (taskset, a cluster's CPU
+    set), not the machine's: one single-thread worker a core."""
+    code = "import os; os.sched_setaffinity(0, {0}); from igx.cli.run_options import default_jobs; print(default_jobs())"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "1"
+    from igx.cli.run_options import default_jobs
+
+    assert default_jobs() == len(os.sched_getaffinity(0))
