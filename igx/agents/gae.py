@@ -7,6 +7,7 @@ is a truncation"; tests/agents/test_gae.py).
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 
@@ -29,11 +30,17 @@ def compute_gae(
     """
     steps = rewards.shape[0]
     not_terminated = 1.0 - terminated.float()
-    continues = 1.0 - (terminated | truncated).float()
-    deltas = rewards + gamma * next_values * not_terminated - values
-    advantages = torch.zeros_like(rewards)
-    running = torch.zeros_like(rewards[0])
+    continues = (1.0 - (terminated | truncated).float()).numpy()
+    deltas = (rewards + gamma * next_values * not_terminated - values).detach().numpy()
+    # The backward recursion in numpy: T steps of three small elementwise operations, which cost
+    # torch's dispatch a few microseconds each (2% of a 10-seed update). The same IEEE float32
+    # operations in the same order, a Python float scaling an array as it scales a tensor, so the
+    # advantages are bit-identical to the torch loop's (tests/agents/test_gae.py).
+    decay = gamma * lam
+    advantages = np.zeros_like(deltas)
+    running = np.zeros_like(deltas[0])
     for t in reversed(range(steps)):
-        running = deltas[t] + gamma * lam * continues[t] * running
+        running = deltas[t] + decay * continues[t] * running
         advantages[t] = running
-    return advantages, values + advantages
+    advantages_t = torch.from_numpy(advantages)
+    return advantages_t, values + advantages_t

@@ -50,3 +50,33 @@ def test_envs_are_independent_columns():
     done = torch.tensor([[False, True], [False, False]])
     advantages, _ = compute_gae(rewards, values, torch.zeros(2, 2), done, torch.zeros(2, 2, dtype=torch.bool), 1.0, 1.0)
     assert advantages.tolist() == [[1.0, 0.0], [0.0, 1.0]]
+
+
+def torch_recursion(rewards, values, next_values, terminated, truncated, gamma, lam):
+    """The recursion as tensor operations, the form every igx run before the numpy loop used."""
+    not_terminated = 1.0 - terminated.float()
+    continues = 1.0 - (terminated | truncated).float()
+    deltas = rewards + gamma * next_values * not_terminated - values
+    advantages, running = torch.zeros_like(rewards), torch.zeros_like(rewards[0])
+    for t in reversed(range(rewards.shape[0])):
+        running = deltas[t] + gamma * lam * continues[t] * running
+        advantages[t] = running
+    return advantages, values + advantages
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_the_loop_gives_the_tensor_recursions_bits(dtype):
+    """Advantages are bit-identical to the tensor form's (runs of older versions reproduce), on
+    rollouts with terminations, truncations and rewards of many scales."""
+    generator = torch.Generator().manual_seed(7)
+    for trial in range(50):
+        shape = (128, 16)
+        scale = 10.0 ** (trial % 7 - 3)
+        inputs = dict(rewards=(torch.randn(shape, generator=generator) * scale).to(dtype),
+                      values=torch.randn(shape, generator=generator).to(dtype),
+                      next_values=torch.randn(shape, generator=generator).to(dtype),
+                      terminated=torch.rand(shape, generator=generator) < 0.1,
+                      truncated=torch.rand(shape, generator=generator) < 0.05, gamma=0.99, lam=0.95)
+        mine, expected = compute_gae(**inputs), torch_recursion(**inputs)
+        assert mine[0].dtype == dtype
+        assert torch.equal(mine[0], expected[0]) and torch.equal(mine[1], expected[1])
