@@ -45,8 +45,7 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
     """Projected wall hours of the grid, without evaluations and with the paper's schedule: one
     run a worker in fp32, the 10-seed groups in fp32 (`grouped_factor`: their measured speed over
     one run's), and `best` = (mode, factor), the fastest mode measured."""
-    train, eval_untrained, eval_bound = grid_seconds(speeds, evaluation)
-    eval_trained = trained_evaluation_seconds(speeds, evaluation)
+    train, eval_untrained, eval_bound, eval_trained = grid_seconds(speeds, evaluation)
 
     def hours(seconds: float) -> float:
         return seconds / jobs / SECONDS_PER_HOUR
@@ -72,19 +71,6 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
             "best_with_eval_trained_policies": hours(train / factor + eval_trained),
         })
     return figures
-
-
-def trained_evaluation_seconds(speeds: dict[str, dict], evaluation: dict) -> float | None:
-    """One worker's seconds for the grid's evaluations at the cost measured on trained policies
-    (`trained_policies_s`: one evaluation averaged over a run, over the maps the bench trained),
-    for every map alike; None where the bench trained none. The estimate between the bounds: a
-    policy's episodes lengthen or shorten as it learns, and this books them as they were measured."""
-    from environments.minigrid.maps import MAPS
-
-    if evaluation.get("trained_policies_s") is None:
-        return None
-    evaluations_per_map = SEEDS * sum(evaluations_per_run(figure2_config(algo)) for algo in speeds)
-    return len(MAPS) * evaluations_per_map * evaluation["trained_policies_s"]
 
 
 def evaluations_per_run(config: dict) -> int:
@@ -113,20 +99,26 @@ def figure2_config(algo: str) -> dict:
     return resolve(algo, "late_explore", "minigrid", {}).config
 
 
-def grid_seconds(speeds: dict[str, dict], evaluation: dict) -> tuple[float, float, float]:
-    """One worker's seconds for the whole grid: training, and evaluation two ways (see facts)."""
+def grid_seconds(speeds: dict[str, dict], evaluation: dict) -> tuple[float, float, float, float | None]:
+    """One worker's seconds for the whole grid: training, and evaluation at the initial network's
+    cost, at the time-limit bound and, where the bench trained policies (`trained_policies_s`: one
+    evaluation averaged over a run and over the maps it trained), at their measured cost for every
+    map alike (None where it trained none): the estimate between the bounds, as policies' episodes
+    lengthen or shorten while they learn (see the facts)."""
     from environments.minigrid.maps import MAPS
     from igx.agents.config import TRAINING_DEFAULTS
 
     frames = int(TRAINING_DEFAULTS["frames"])
-    evaluations_per_map = SEEDS * sum(evaluations_per_run(figure2_config(algo)) for algo in speeds)
+    evaluations = SEEDS * sum(evaluations_per_run(figure2_config(algo)) for algo in speeds)  # a map's
     train_seconds_per_map = sum(SEEDS * frames / s["fps"] for s in speeds.values())
     reference_steps = evaluation["max_steps"]
     eval_bound_per_map = [evaluation["time_limit_bound_s"] * spec.max_steps / reference_steps for spec in MAPS.values()]
     train = len(MAPS) * train_seconds_per_map
-    eval_untrained = len(MAPS) * evaluations_per_map * evaluation["untrained_policy_s"]
-    eval_bound = sum(evaluations_per_map * seconds for seconds in eval_bound_per_map)
-    return train, eval_untrained, eval_bound
+    eval_untrained = len(MAPS) * evaluations * evaluation["untrained_policy_s"]
+    eval_bound = sum(evaluations * seconds for seconds in eval_bound_per_map)
+    trained_cost = evaluation.get("trained_policies_s")
+    eval_trained = None if trained_cost is None else len(MAPS) * evaluations * trained_cost
+    return train, eval_untrained, eval_bound, eval_trained
 
 
 def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
