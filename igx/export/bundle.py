@@ -35,6 +35,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from igx.errors import ConfigError, IgxError
+from igx.export import writable_file
 from igx.export.rows import encode_row
 from igx.runs.imports import RunData, read_runs
 from igx.runs.records import iso_utc
@@ -70,10 +71,7 @@ def write_bundle(registry, run_ids: list[str], path: Path, *, with_checkpoints: 
                  with_metrics: bool = True) -> BundleCounts:
     """Write the runs `run_ids` (and their checkpoints if asked; their training metrics unless
     asked not to) to the bundle `path`, replacing it only once complete."""
-    path = path.expanduser().absolute()
-    if not path.parent.is_dir() or path.is_dir():
-        why = "it is a directory" if path.is_dir() else "its directory does not exist"
-        raise ConfigError(f"cannot write bundle {path}: {why}")
+    path = writable_file(path, "bundle")
     counts = BundleCounts(rows={"runs": 0, **{name: 0 for name in CHILD_TABLES}})
     try:
         _write_archive(registry, sorted(run_ids), path, counts, with_checkpoints, with_metrics)

@@ -17,6 +17,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from igx.errors import ConfigError
+from igx.export import writable_file
 from igx.report.frame import evaluations_of
 
 CURVE_COLUMNS = ("run_id", "group", "algo", "env", "seed", "frames", "return_mean", "return_std",
@@ -37,9 +38,7 @@ def file_format(path: Path) -> str:
         raise ConfigError(f"{path}: the file name must end in .csv or .parquet")
     if fmt == "parquet" and not parquet_engine_installed():
         raise ConfigError(PARQUET_HINT)
-    target = path.expanduser().absolute()
-    if not target.parent.is_dir() or target.is_dir():
-        raise ConfigError(f"cannot write {path}: {'it is a directory' if target.is_dir() else 'its directory does not exist'}")
+    writable_file(path, "curves")
     return fmt
 
 

@@ -8,6 +8,8 @@ import math
 import shutil
 import zipfile
 
+import pytest
+
 from clitools import igx, igx_json
 from export.runs_data import add_group, contents, fill_source, same_run, table_sizes, write_points
 from igx.runs.records import Evaluation, NewRun, WorkerIdentity
@@ -202,3 +204,15 @@ def test_merging_two_machines_compares_like_one_registry_of_every_run(homes, tmp
     assert merged == igx_json("compare", "--json", "--resamples", "200")
     assert len(merged["cells"]) == 4 and all(cell["n_seeds"] == 4 for cell in merged["cells"])
     assert not math.isnan(merged["cells"][0]["final_return"]["estimate"])
+
+
+def test_an_unwritable_export_path_says_why_and_what_is_valid(tmp_path):
+    from igx.errors import ConfigError
+    from igx.export import writable_file
+
+    with pytest.raises(ConfigError, match="its directory does not exist; give a file path in an existing directory"):
+        writable_file(tmp_path / "missing" / "runs.zip", "bundle")
+    (tmp_path / "runs.csv").mkdir()
+    with pytest.raises(ConfigError, match=r"cannot write curves .*runs.csv: it is a directory; give a file path"):
+        writable_file(tmp_path / "runs.csv", "curves")
+    assert writable_file(tmp_path / "runs.zip", "bundle") == tmp_path / "runs.zip"
