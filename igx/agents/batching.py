@@ -40,8 +40,8 @@ class FlatBatches:
 
 class SequenceBatches:
     """Chunks of `recurrence` consecutive steps of one env; `size // recurrence` chunks a batch,
-    run through the network's `sequence_outputs` (its memory step by step from the one stored at
-    collection, reset at episode starts)."""
+    run through the network's `sequence_features` (its memory step by step from the one stored at
+    collection, reset at episode starts) and its heads."""
 
     def __init__(self, steps: int, envs: int, size: int, recurrence: int, memory: torch.Tensor,
                  starts: torch.Tensor):
@@ -58,8 +58,12 @@ class SequenceBatches:
             yield (order[first:first + self.chunks_per_batch].unsqueeze(0) + offsets).reshape(-1)
 
     def outputs(self, network, obs: dict[str, torch.Tensor], rows: torch.Tensor):
+        return network.heads(self.features(network, obs, rows))
+
+    def features(self, network, obs: dict[str, torch.Tensor], rows: torch.Tensor) -> torch.Tensor:
+        """The network's trunk features on the sequences of `rows`, which its heads read."""
         first = rows[:len(rows) // self.recurrence]  # time-major: the sequences' first steps
-        return network.sequence_outputs(obs["image"][rows], self.memory[first], self.keep[rows])
+        return network.sequence_features(obs["image"][rows], self.memory[first], self.keep[rows])
 
 
 def make_batches(network, rollout, size: int, recurrence: int):

@@ -21,8 +21,9 @@ import torch
 
 from igx.agents import spec, stacked
 from igx.agents.batching import FlatBatches, flat, make_batches, minibatch_records
-from igx.agents.distinct import DistinctInputs
 from igx.agents.diagnostics import UpdateStats, weights_by_name
+from igx.agents.distinct import DistinctInputs
+from igx.agents.recurrent import shares_trunk
 from igx.agents.sections import section
 from igx.agents.settings import Settings
 from igx.agents.terms import LOSS_TERMS, MinibatchView, once
@@ -190,31 +191,41 @@ class NetworkLearner:
         self.clip_eps, self.max_grad_norm = settings.clip_eps, settings.max_grad_norm
         self.precision = settings.precision
         self.batches = make_batches(self.network, batch.rollout, settings.minibatch_size, settings.recurrence)
+        self.peer_shares_trunk = shares_trunk(self.network, self.peer)
 
     def minibatches(self) -> Iterator[torch.Tensor]:
         return self.batches.index_sets(self.generator)
 
     def view(self, rows: torch.Tensor) -> MinibatchView:
-        logits, values, aux_logits = self.outputs(self.network, rows)
+        features = self.trunk_features(rows) if self.peer_shares_trunk else None
+        logits, values, aux_logits = self.outputs(self.network, rows, features)
         return MinibatchView(logits=logits, values=values, aux_logits=aux_logits, clip_eps=self.clip_eps,
-                             peer=self.peer_outputs(rows), **{k: v[rows] for k, v in self.records.items()})
+                             peer=self.peer_outputs(rows, features), **{k: v[rows] for k, v in self.records.items()})
 
-    def outputs(self, network, rows: torch.Tensor):
-        """(logits, values, aux or None) of `network` on the minibatch, its products in the run's
-        precision, the outputs fp32 (the loss terms' arithmetic)."""
+    def trunk_features(self, rows: torch.Tensor) -> torch.Tensor:
+        """The shared trunk's features on the minibatch's sequences, in the run's precision."""
         with stacked.precision_context(self.precision):
-            outputs = self.batches.outputs(network, self.obs, rows)
+            return self.batches.features(self.network, self.obs, rows)
+
+    def outputs(self, network, rows: torch.Tensor, features: torch.Tensor | None = None):
+        """(logits, values, aux or None) of `network` on the minibatch (its heads on `features`
+        where the trunk's were computed already), its products in the run's precision, the
+        outputs fp32 (the loss terms' arithmetic)."""
+        with stacked.precision_context(self.precision):
+            outputs = self.batches.outputs(network, self.obs, rows) if features is None else network.heads(features)
         return tuple(out.float() if out is not None else None for out in outputs)
 
-    def peer_outputs(self, rows: torch.Tensor):
+    def peer_outputs(self, rows: torch.Tensor, features: torch.Tensor | None = None):
         """The peer network's (logits, values) on the same rows (recurrent: over the same
-        sequences, from the memory before each step), gradient-free, computed on first use."""
+        sequences, from the memory before each step), gradient-free, computed on first use. A
+        peer on the learner's own trunk reads the features the learner's pass computed: the same
+        trunk, weights and inputs give the same values, one encoder and LSTM pass fewer."""
         if self.peer is None:
             return None
 
         def outputs():
             with torch.no_grad():
-                return self.outputs(self.peer, rows)[:2]
+                return self.outputs(self.peer, rows, None if features is None else features.detach())[:2]
 
         return once(outputs)
 

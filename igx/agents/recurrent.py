@@ -62,6 +62,9 @@ class RecurrentActorCritic(nn.Module):
     # updates run the LSTM over a sequence batch with one product per weight gradient
     # (`igx.agents.sequence_lstm`); off, the LSTMCell step by step (igx bench --vizdoom's A/B)
     sequence_lstm = True
+    # ELF's explorer minibatches read the follower's outputs from the features of their own pass
+    # over the shared trunk (`shares_trunk`); off, the follower's own trunk pass (igx bench's A/B)
+    shared_trunk_features = True
     memory_size = 2 * FEATURES
 
     def __init__(self, num_actions: int, trunk: VizdoomTrunk | None = None, aux_policy: bool = False):
@@ -94,21 +97,29 @@ class RecurrentActorCritic(nn.Module):
         flat = images.reshape(steps * count, *images.shape[2:])
         return torch.cat([self.trunk.encode(part) for part in flat.split(ENCODER_ROWS)]).reshape(steps, count, -1)
 
-    def sequence_outputs(self, images: torch.Tensor, memory: torch.Tensor, keep: torch.Tensor):
-        """(logits, values, aux) over R steps of C sequences, time-major rows (R*C, ...): the
-        encoder (`encode_steps`) and the heads over all R*C rows, the LSTM step by step from
-        `memory` (C, M), which `keep` (R*C, 1) zeroes where a step begins an episode, its weight
-        gradients one product each (`sequence_lstm`). The same function as R calls of `step`, in
+    def sequence_features(self, images: torch.Tensor, memory: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
+        """The trunk's features (R*C, FEATURES) over R steps of C sequences, time-major rows: the
+        encoder (`encode_steps`) over all R*C images, the LSTM step by step from `memory` (C, M),
+        which `keep` (R*C, 1) zeroes where a step begins an episode, its weight gradients one
+        product each (`sequence_lstm`). With `heads`, the same function as R calls of `step`, in
         far fewer and larger products."""
         steps, count = keep.shape[0] // memory.shape[0], memory.shape[0]
         encoded = self.encode_steps(images.reshape(steps, count, *images.shape[1:]))
         if self.sequence_lstm:
             features, _ = lstm_sequence(self.trunk.memory_cell, encoded, memory, keep.reshape(steps, count, 1))
-            return self.heads(features.reshape(steps * count, -1))
+            return features.reshape(steps * count, -1)
         features = []
         for j in range(steps):
             if j:
                 memory = memory * keep.reshape(steps, count, 1)[j]
             h, memory = self.trunk.recur(encoded[j], memory)
             features.append(h)
-        return self.heads(torch.cat(features))
+        return torch.cat(features)
+
+
+def shares_trunk(network, peer) -> bool:
+    """Whether `peer` reads `network`'s own trunk (ViZDoom ELF's follower and explorer, as the
+    original): the trunk's features on an input are then one computation for both."""
+    trunk = getattr(network, "trunk", None)
+    return (isinstance(trunk, VizdoomTrunk) and getattr(peer, "trunk", None) is trunk
+            and network.shared_trunk_features)
