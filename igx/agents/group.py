@@ -19,6 +19,7 @@ from igx.agents.diagnostics import episode_metrics
 from igx.agents.collection import stack_rows
 from igx.agents.group_rollout import GroupForward, collect_stacked
 from igx.agents.optimise import optimise_group
+from igx.agents.recurrent import step_with_peer
 from igx.agents.rollout import EnvStep, Rollout
 from igx.agents.sections import section
 from igx.agents.trainer import StreamBatch, StreamState, Trainer
@@ -182,12 +183,14 @@ class GroupAnswer(GroupForward):
         return self.stacks[network]
 
     def __call__(self, requests: dict) -> dict:
-        """Coroutine requests (recurrent networks): each seed's own network, with its memory; in
-        bf16 runs its products in bf16, the answers (the memory included) in fp32."""
+        """Coroutine requests (recurrent networks): each seed's own network (and the peer it asks
+        for beside it), with its memory; in bf16 runs its products in bf16, the answers (the memory
+        included) in fp32."""
         answers = {}
         for i, r in requests.items():
+            networks = self.trainers[i].networks
             with stacked.precision_context(self.precision):
-                outputs = self.trainers[i].networks[r.network].step(r.obs, r.memory)
+                outputs = step_with_peer(networks[r.network], networks.get(r.peer), r.obs, r.memory)
             answers[i] = tuple(out.float() if out is not None else None for out in outputs)
         return answers
 

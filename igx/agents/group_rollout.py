@@ -53,4 +53,5 @@ def answer(request, forward: GroupForward, step_envs):
         if isinstance(request, ForwardOne):
             return forward.one(request.seed, request.network, request.obs)[1]
         logits, values = forward.all(request.network, request.obs)
-    return logits, values, None
+        peer_logits = forward.all(request.peer, request.obs)[0] if request.peer is not None else None
+    return logits, values, None, peer_logits

@@ -62,8 +62,10 @@ class RecurrentActorCritic(nn.Module):
     # updates run the LSTM over a sequence batch with one product per weight gradient
     # (`igx.agents.sequence_lstm`); off, the LSTMCell step by step (igx bench --vizdoom's A/B)
     sequence_lstm = True
-    # ELF's explorer minibatches read the follower's outputs from the features of their own pass
-    # over the shared trunk (`shares_trunk`); off, the follower's own trunk pass (igx bench's A/B)
+    # where ELF's follower and explorer share the trunk (`shares_trunk`), one trunk pass serves
+    # both: the explorer's minibatches read the follower's outputs from their own pass, the
+    # follower's collection the explorer's logits from its step; off, each network's own trunk
+    # pass (igx bench's A/B)
     shared_trunk_features = True
     memory_size = 2 * FEATURES
 
@@ -119,7 +121,19 @@ class RecurrentActorCritic(nn.Module):
 
 def shares_trunk(network, peer) -> bool:
     """Whether `peer` reads `network`'s own trunk (ViZDoom ELF's follower and explorer, as the
-    original): the trunk's features on an input are then one computation for both."""
+    original) and the lever is on: the trunk's features on an input are one computation for both."""
     trunk = getattr(network, "trunk", None)
     return (isinstance(trunk, VizdoomTrunk) and getattr(peer, "trunk", None) is trunk
             and network.shared_trunk_features)
+
+
+def step_with_peer(network, peer, obs: dict[str, torch.Tensor], memory: torch.Tensor | None):
+    """`network.step` on `obs` with `memory`, and the logits of `peer` (or None) on the same:
+    (logits, values, aux or None, memory after, the peer's logits or None). Where the peer reads
+    the network's trunk (`shares_trunk`), one trunk step serves both: the same features."""
+    if peer is None:
+        return (*network.step(obs, memory), None)
+    if shares_trunk(network, peer):
+        features, memory_after = network.trunk(obs["image"], memory)
+        return (*network.heads(features), memory_after, peer.heads(features)[0])
+    return (*network.step(obs, memory), peer.step(obs, memory)[0])

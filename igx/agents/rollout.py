@@ -89,16 +89,18 @@ def recurrent_state_values(network, rollout: Rollout) -> tuple[torch.Tensor, tor
 @dataclass
 class Forward:
     """What a collection coroutine asks for: the trainer's network named `network` (a
-    `Stream.network`) on `obs` (N, ...) (with its memory, if any).
+    `Stream.network`) on `obs` (N, ...) (with its memory, if any), and the network named `peer`
+    on the same, if any.
 
-    The answer is (logits, values, auxiliary logits or None, memory after the step or None).
-    Collections ask instead of calling the network so that a group's seeds can be answered
-    together (`igx.agents.group`).
+    The answer is (logits, values, auxiliary logits or None, memory after the step or None, the
+    peer's logits or None). Collections ask instead of calling the network so that a group's seeds
+    can be answered together (`igx.agents.group`).
     """
 
     network: str
     obs: dict[str, torch.Tensor]
     memory: torch.Tensor | None
+    peer: str | None = None
 
 
 @dataclass
@@ -114,11 +116,14 @@ class EnvStep:
 @dataclass
 class ForwardAll:
     """The collection loop's request: every seed's network `network` on its rows of `obs` (S, N, ...),
-    with its memory (S, N, M) or None; answered (logits (S, N, A), values (S, N), memory after or None)."""
+    with its memory (S, N, M) or None, and the network `peer` on the same if any (asked together:
+    networks that share a trunk take one trunk step); answered (logits (S, N, A), values (S, N),
+    memory after or None, the peer's logits (S, N, A) or None)."""
 
     network: str
     obs: dict[str, torch.Tensor]
     memory: torch.Tensor | None
+    peer: str | None = None
 
 
 @dataclass
@@ -157,9 +162,9 @@ def collect_rollouts(collectors: list["Collector"], network: str, generators: li
     obs, starts = stack_rows([c.obs for c in collectors]), torch.stack([c.starts for c in collectors])
     with section("to_tensors"):
         obs_t = to_tensors(obs)
-    logits, values, memory_after = yield ForwardAll(network, obs_t, memory)
-    for t in range(collectors[0].steps):
-        peer_logits = (yield ForwardAll(peer, obs_t, memory))[0] if peer is not None else None
+    logits, values, memory_after, peer_logits = yield ForwardAll(network, obs_t, memory, peer)
+    steps = collectors[0].steps
+    for t in range(steps):
         with section("act"):
             actions, controlled = act(policies, obs_t, logits, generators, peer_logits)
         next_obs, reward, terminated, truncated, info = yield StepEnvs(actions.numpy())
@@ -167,7 +172,9 @@ def collect_rollouts(collectors: list["Collector"], network: str, generators: li
         with section("to_tensors"):
             next_obs_t = to_tensors(next_obs)
         next_memory = reset_memory(memory_after, done)
-        next_logits, next_values, next_memory_after = yield ForwardAll(network, next_obs_t, next_memory)
+        following_peer = peer if t + 1 < steps else None  # the peer's logits act at the next step
+        next_logits, next_values, next_memory_after, next_peer_logits = yield ForwardAll(
+            network, next_obs_t, next_memory, following_peer)
         bootstrap = next_values.clone()  # V(s_{t+1}) of the same episode: where truncated, of its final obs
         for seed, envs, final in truncated_finals(truncated, info["final_obs"]):
             bootstrap[seed, envs] = yield ForwardOne(seed, network, final, memory_rows(memory_after, seed, envs))
@@ -180,6 +187,7 @@ def collect_rollouts(collectors: list["Collector"], network: str, generators: li
             for policy, ended, generator in zip(policies, done, generators):
                 policy.episodes_ended(ended, generator)
         obs, obs_t, logits, values, starts = next_obs, next_obs_t, next_logits, next_values, torch.from_numpy(done)
+        peer_logits = next_peer_logits
         memory, memory_after = next_memory, next_memory_after
     leave_state(collectors, obs, starts, memory, episodes)
     stacked = stack_steps(records)
@@ -235,8 +243,10 @@ class Collector:
         if isinstance(request, ForwardOne):
             return (yield Forward(request.network, request.obs, request.memory))[1]
         obs, memory = {k: v[0] for k, v in request.obs.items()}, request.memory
-        logits, values, _, memory_after = yield Forward(request.network, obs, memory[0] if memory is not None else None)
-        return logits[None], values[None], memory_after[None] if memory_after is not None else None
+        logits, values, _, memory_after, peer_logits = yield Forward(
+            request.network, obs, memory[0] if memory is not None else None, request.peer)
+        return (logits[None], values[None], memory_after[None] if memory_after is not None else None,
+                peer_logits[None] if peer_logits is not None else None)
 
     def state_dict(self) -> dict:
         return {

@@ -173,7 +173,7 @@ VIZDOOM_ENV = "monster_room_1"
 VIZDOOM_LEVERS = {
     "batched_encoder": ("the encoder step by step in the updates", {"switched_off": ["batched_encoder"]}),
     "sequence_lstm": ("the LSTMCell step by step in the updates", {"switched_off": ["sequence_lstm"]}),
-    "shared_trunk_features": ("the follower's own trunk pass in the explorer's minibatches",
+    "shared_trunk_features": ("each ELF network its own trunk pass (minibatches and acting)",
                               {"switched_off": ["shared_trunk_features"]}),
 }
 

@@ -132,7 +132,9 @@ class StackOfOne:
         self.outputs = stack_of_one(trainer)
 
     def __call__(self, requests: dict) -> dict:
-        return {i: (*self.outputs(r.network, r.obs, r.memory)[:2], None, None) for i, r in requests.items()}
+        return {i: (*self.outputs(r.network, r.obs, r.memory)[:2], None, None,
+                    self.outputs(r.peer, r.obs, r.memory)[0] if r.peer is not None else None)
+                for i, r in requests.items()}
 
 
 def grouped(trainer: Trainer, state) -> Rollout:

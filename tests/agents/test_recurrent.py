@@ -176,32 +176,39 @@ def test_bf16_runs_the_recurrent_products_in_bf16():
 
 
 @pytest.mark.parametrize("precision", ["fp32", "bf16"])
-def test_elf_explorer_reads_the_follower_from_its_own_pass_over_the_shared_trunk(monkeypatch, precision):
-    """ViZDoom ELF's follower and explorer share the trunk, so the follower's outputs in the
-    explorer's minibatches (its soft CE and gate) are the follower's heads on the features of the
-    explorer's own pass: one encoder and LSTM pass fewer per minibatch, the same bits as the
-    follower's own pass (every parameter and metric equal after two updates)."""
-    passes = []
-    features = RecurrentActorCritic.sequence_features
+def test_elf_follower_and_explorer_take_one_pass_over_the_shared_trunk(monkeypatch, precision):
+    """ViZDoom ELF's follower and explorer share the trunk, so one trunk pass serves both: the
+    follower's outputs in the explorer's minibatches (its soft CE and gate) are the follower's
+    heads on the features of the explorer's own pass, and the explorer's logits in the follower's
+    collection come from the follower's step. The same bits as each network's own pass (every
+    parameter and metric equal after two updates), with the passes saved counted."""
+    from igx.agents.recurrent import VizdoomTrunk
+
+    passes, steps = [], []
+    features, trunk_step = RecurrentActorCritic.sequence_features, VizdoomTrunk.forward
     monkeypatch.setattr(RecurrentActorCritic, "sequence_features",
                         lambda self, *args: (passes.append(self), features(self, *args))[1])
+    monkeypatch.setattr(VizdoomTrunk, "forward", lambda self, *args: (steps.append(self), trunk_step(self, *args))[1])
     results = {}
     for shared in (True, False):
         trainer = Trainer(tiny("elf", frames=256, precision=precision), 0)
         try:
-            trainer.networks["explorer"].shared_trunk_features = shared  # this instance only
-            passes.clear()
+            trainer.networks["explorer"].shared_trunk_features = shared  # these instances only
+            trainer.networks["follower"].shared_trunk_features = shared
+            passes.clear(), steps.clear()
             metrics = [update_group([trainer])[0] for _ in range(2)]
             results[shared] = (metrics, {name: {k: v.clone() for k, v in net.state_dict().items()}
-                                         for name, net in trainer.networks.items()}, len(passes))
+                                         for name, net in trainer.networks.items()}, len(passes), len(steps))
         finally:
             trainer.close()
-    (metrics, weights, shared_passes), (own_metrics, own_weights, own_passes) = results[True], results[False]
+    (metrics, weights, *shared_counts), (own_metrics, own_weights, *own_counts) = results[True], results[False]
     assert metrics == own_metrics
     for name, state in weights.items():
         for key, tensor in state.items():
             assert torch.equal(tensor, own_weights[name][key]), f"{name}.{key}"
-    # 2 updates x 2 streams x 4 minibatches (64 samples, 16 a minibatch, 1 epoch), and the
-    # follower's pass in each of the explorer's 8 where it does not read the shared features
-    assert (shared_passes, own_passes) == (16, 24)
+    # minibatch passes: 2 updates x 2 streams x 4 minibatches (64 samples, 16 a minibatch, 1 epoch),
+    # and the follower's own pass in each of the explorer's 8; trunk steps: the explorer's own
+    # step at each of the follower collection's 32 steps, 2 updates
+    assert shared_counts[0] == 16 and own_counts[0] == 24
+    assert own_counts[1] - shared_counts[1] == 64
     assert RecurrentActorCritic.shared_trunk_features  # the default
