@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from igx.agents.sequence_lstm import lstm_sequence
+from igx.agents.sequence_lstm import lstm_sequence, packed_products_available
 
 FEATURES = 512
 # images a batched encoder pass takes at once: a minibatch's (256 rows) in one, a whole rollout's
@@ -62,6 +62,9 @@ class RecurrentActorCritic(nn.Module):
     # updates run the LSTM over a sequence batch with one product per weight gradient
     # (`igx.agents.sequence_lstm`); off, the LSTMCell step by step (igx bench --vizdoom's A/B)
     sequence_lstm = True
+    # the sequence LSTM's recurrent product with W_hh packed once a minibatch (oneDNN, where torch
+    # has it: `igx.agents.sequence_lstm`); off, MKL's product a step (igx bench's A/B)
+    packed_recurrence = packed_products_available()
     # where ELF's follower and explorer share the trunk (`shares_trunk`), one trunk pass serves
     # both: the explorer's minibatches read the follower's outputs from their own pass, the
     # follower's collection the explorer's logits from its step; off, each network's own trunk
@@ -108,7 +111,8 @@ class RecurrentActorCritic(nn.Module):
         steps, count = keep.shape[0] // memory.shape[0], memory.shape[0]
         encoded = self.encode_steps(images.reshape(steps, count, *images.shape[1:]))
         if self.sequence_lstm:
-            features, _ = lstm_sequence(self.trunk.memory_cell, encoded, memory, keep.reshape(steps, count, 1))
+            features, _ = lstm_sequence(self.trunk.memory_cell, encoded, memory, keep.reshape(steps, count, 1),
+                                        packed=self.packed_recurrence)
             return features.reshape(steps * count, -1)
         features = []
         for j in range(steps):

@@ -173,6 +173,8 @@ VIZDOOM_ENV = "monster_room_1"
 VIZDOOM_LEVERS = {
     "batched_encoder": ("the encoder step by step in the updates", {"switched_off": ["batched_encoder"]}),
     "sequence_lstm": ("the LSTMCell step by step in the updates", {"switched_off": ["sequence_lstm"]}),
+    "packed_recurrence": ("the LSTM's recurrent product unpacked (MKL's, a step)",
+                          {"switched_off": ["packed_recurrence"]}),
     "shared_trunk_features": ("each ELF network its own trunk pass (minibatches and acting)",
                               {"switched_off": ["shared_trunk_features"]}),
 }

@@ -60,7 +60,7 @@ def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, bu
     process, after `burn_in` updates (or one warm-up update; none where an update takes minutes).
     `switched_off`: recurrent networks' levers turned off, by the name of their switch on
     `igx.agents.recurrent.RecurrentActorCritic` (`batched_encoder`, `sequence_lstm`,
-    `shared_trunk_features`): a lever's A/B."""
+    `packed_recurrence`, `shared_trunk_features`): a lever's A/B."""
     from igx.agents.recurrent import RecurrentActorCritic
 
     for switch in switched_off:

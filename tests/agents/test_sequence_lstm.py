@@ -7,10 +7,18 @@ the sequences (the memory zeroed there), as ViZDoom's sequence batches have them
 
 from __future__ import annotations
 
+import functools
+import platform
+
+import pytest
 import torch
 from torch import nn
 
-from igx.agents.sequence_lstm import lstm_sequence
+from igx.agents.sequence_lstm import lstm_sequence, packed_products_available
+
+# the recurrent product plain (MKL's, a step) and with oneDNN's packed weights, where torch has them
+PRODUCTS = pytest.mark.parametrize("packed", [False, pytest.param(True, marks=pytest.mark.skipif(
+    not packed_products_available(), reason="this torch has no oneDNN prepacked linear"))])
 
 
 def by_hand(cell: nn.LSTMCell, encoded, memory, keep):
@@ -31,7 +39,8 @@ def outputs_and_gradients(run, cell, encoded, memory, keep, weights):
     return features, last, torch.autograd.grad(loss, tensors)
 
 
-def test_the_sequence_lstm_is_the_cell_stepped_by_hand_with_resets():
+@PRODUCTS
+def test_the_sequence_lstm_is_the_cell_stepped_by_hand_with_resets(packed):
     generator = torch.Generator().manual_seed(0)
     steps, count, width, hidden = 12, 3, 10, 8
     cell = nn.LSTMCell(width, hidden)
@@ -40,7 +49,7 @@ def test_the_sequence_lstm_is_the_cell_stepped_by_hand_with_resets():
     keep = torch.ones(steps, count, 1)
     keep[4, 0] = keep[7, 2] = keep[8, 2] = 0.0  # episodes begin there: the memory is zeroed
     weights = torch.randn(steps, count, hidden, generator=generator)
-    mine = outputs_and_gradients(lstm_sequence, cell, encoded, memory, keep, weights)
+    mine = outputs_and_gradients(functools.partial(lstm_sequence, packed=packed), cell, encoded, memory, keep, weights)
     reference = outputs_and_gradients(by_hand, cell, encoded, memory, keep, weights)
     torch.testing.assert_close(mine[0], reference[0])
     torch.testing.assert_close(mine[1], reference[1])
@@ -49,7 +58,8 @@ def test_the_sequence_lstm_is_the_cell_stepped_by_hand_with_resets():
     assert mine[2][1].abs().sum() > 0  # W_hh does get a gradient (the one the custom backward gives)
 
 
-def test_a_reset_cuts_the_gradient_to_the_earlier_steps():
+@PRODUCTS
+def test_a_reset_cuts_the_gradient_to_the_earlier_steps(packed):
     """Where every sequence begins an episode at step 5, no gradient of the later features
     reaches the inputs of steps 0-4: the zeroing is in the graph."""
     generator = torch.Generator().manual_seed(1)
@@ -57,12 +67,13 @@ def test_a_reset_cuts_the_gradient_to_the_earlier_steps():
     encoded = torch.randn(10, 2, 6, generator=generator, requires_grad=True)
     keep = torch.ones(10, 2, 1)
     keep[5] = 0.0
-    features, _ = lstm_sequence(cell, encoded, torch.zeros(2, 8), keep)
+    features, _ = lstm_sequence(cell, encoded, torch.zeros(2, 8), keep, packed=packed)
     (grad,) = torch.autograd.grad(features[5:].sum(), [encoded])
     assert torch.all(grad[:5] == 0) and grad[5:].abs().sum() > 0
 
 
-def test_nothing_outlives_a_minibatch(monkeypatch):
+@PRODUCTS
+def test_nothing_outlives_a_minibatch(monkeypatch, packed):
     """The backward's record of the fed memories dies with the graph: holding graph tensors there
     made a cycle through autograd that Python cannot collect (a ViZDoom worker grew ~100 MiB an
     update)."""
@@ -82,8 +93,25 @@ def test_nothing_outlives_a_minibatch(monkeypatch):
     cell = nn.LSTMCell(6, 4)
     for _ in range(3):
         encoded = torch.randn(5, 2, 6, requires_grad=True)
-        features, last = lstm_sequence(cell, encoded, torch.zeros(2, 8), torch.ones(5, 2, 1))
+        features, last = lstm_sequence(cell, encoded, torch.zeros(2, 8), torch.ones(5, 2, 1), packed=packed)
         (features.sum() + last.sum()).backward()
         del features, last, encoded
     gc.collect()
     assert len(records) == 3 and all(record() is None for record in records)
+
+
+def test_the_packed_product_runs_where_torch_has_it():
+    """On x86 builds of torch (this project's CI) the packed recurrent product is what ViZDoom's
+    updates run: the switch follows the probe, and a bf16 product under autocast stays close."""
+    from igx.agents.recurrent import RecurrentActorCritic
+
+    assert RecurrentActorCritic.packed_recurrence == packed_products_available()
+    if platform.machine().lower() in ("x86_64", "amd64") and torch.backends.mkldnn.is_available():
+        assert packed_products_available()  # the lever did not turn itself off unnoticed
+    generator = torch.Generator().manual_seed(2)
+    cell = nn.LSTMCell(16, 8)
+    encoded = torch.randn(6, 2, 16, generator=generator)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        plain, _ = lstm_sequence(cell, encoded, torch.zeros(2, 16), torch.ones(6, 2, 1))
+        packed, _ = lstm_sequence(cell, encoded, torch.zeros(2, 16), torch.ones(6, 2, 1), packed=True)
+    torch.testing.assert_close(packed.float(), plain.float(), atol=0.02, rtol=0.02)

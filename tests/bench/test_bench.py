@@ -222,7 +222,8 @@ def test_vizdoom_bench_reports_env_and_elf_figures():
     doom = igx_json("bench", "--vizdoom", "--quick", "--json")["vizdoom"]
     assert doom["env_id"] == "monster_room_1" and doom["elf_frames_per_update"] == 4096
     assert positive_finite(doom["env_steps_per_s_per_core"]) and positive_finite(doom["elf_one_worker_fps"])
-    assert set(doom["levers"]) == {"batched_encoder", "sequence_lstm", "shared_trunk_features"}
+    assert set(doom["levers"]) == {"batched_encoder", "sequence_lstm", "packed_recurrence",
+                                   "shared_trunk_features"}
     for lever in doom["levers"].values():
         assert positive_finite(lever["fps_without"])
         assert lever["speedup"] == pytest.approx(doom["elf_one_worker_fps"] / lever["fps_without"])
