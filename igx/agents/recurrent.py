@@ -126,9 +126,7 @@ class RecurrentActorCritic(nn.Module):
 def shares_trunk(network, peer) -> bool:
     """Whether `peer` reads `network`'s own trunk (ViZDoom ELF's follower and explorer, as the
     original) and the lever is on: the trunk's features on an input are one computation for both."""
-    trunk = getattr(network, "trunk", None)
-    return (isinstance(trunk, VizdoomTrunk) and getattr(peer, "trunk", None) is trunk
-            and network.shared_trunk_features)
+    return getattr(network, "shared_trunk_features", False) and getattr(peer, "trunk", None) is network.trunk
 
 
 def step_with_peer(network, peer, obs: dict[str, torch.Tensor], memory: torch.Tensor | None):

@@ -51,6 +51,11 @@ class _RecurrentWeightGradient(torch.autograd.Function):
         return grad, weight_grad, None
 
 
+def _packed_product(x: torch.Tensor, packed: torch.Tensor) -> torch.Tensor:
+    """x W^T with W packed by oneDNN (`_reorder_linear_weight`)."""
+    return torch.ops.mkldnn._linear_pointwise(x.contiguous(), packed, None, "none", [], "")
+
+
 @functools.cache
 def packed_products_available() -> bool:
     """Whether this torch carries oneDNN's prepacked linear (its CPU builds for x86 do) and it
@@ -73,10 +78,6 @@ class _PackedWeights:
         self.backward = torch.ops.mkldnn._reorder_linear_weight(weight.t().contiguous(), rows) if backward else None
 
 
-def _packed_product(x: torch.Tensor, packed: torch.Tensor) -> torch.Tensor:
-    return torch.ops.mkldnn._linear_pointwise(x.contiguous(), packed, None, "none", [], "")
-
-
 class _PackedRecurrentProduct(torch.autograd.Function):
     """h -> h W_hh^T with the packed weights; the gradient flows back to h only (W_hh's comes
     from `_RecurrentWeightGradient`)."""
@@ -93,8 +94,8 @@ class _PackedRecurrentProduct(torch.autograd.Function):
 
 def recurrent_gates(weight_hh: torch.Tensor, rows: int, packed: bool):
     """The step's gates, (projected x_t, h_{t-1}) -> projected + h_{t-1} W_hh^T, W_hh detached
-    (cast to autocast's dtype once where it is on): packed once for the whole sequence batch where
-    oneDNN is there, else one plain product a step."""
+    (cast to autocast's dtype once where it is on): with `packed`, W_hh packed once for the whole
+    sequence batch (`packed_products_available` says where it can be), else one plain product a step."""
     weight = weight_hh.detach()
     if torch.is_autocast_enabled("cpu"):  # cast once: autocast would cast this non-leaf at every step
         weight = weight.to(torch.get_autocast_dtype("cpu"))
