@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from igx.agents.sampling import log_softmax
 from igx.agents.sections import section
 
 Obs = dict[str, torch.Tensor]
@@ -22,7 +23,7 @@ def step_record(*, obs: Obs, memory: torch.Tensor | None, starts: torch.Tensor, 
     fed with it, whether it begins an episode), the collecting network's outputs on it, what the
     data policy did, what the env answered, and V(s_{t+1}) of the same episode (`next_values`)."""
     with section("log_prob"):
-        log_probs = torch.log_softmax(logits, dim=-1)  # once for the action taken and the expert's
+        log_probs = log_softmax(logits)  # once for the action taken and the expert's
         taken, expert = pick(log_probs, actions), pick(log_probs, obs["expert"].long())
     record = {"obs": obs, "starts": starts, "actions": actions, "log_probs": taken, "values": values,
               "next_values": next_values, "rewards": torch.from_numpy(reward.astype(np.float32)),

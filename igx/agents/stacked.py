@@ -134,6 +134,11 @@ def clip_grad_norms(grads: list[torch.Tensor], max_norm: float) -> torch.Tensor:
                              dim=1)
     norms = torch.linalg.vector_norm(per_tensor, dim=1)  # as clip_grad_norm_: the norm of the norms
     scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+    # a scale of exactly 1 leaves every bit of a gradient as it is, so where no seed's norm is
+    # over the bound (most minibatches) the pass that writes them all is skipped; a NaN norm's
+    # NaN scale is not 1, and multiplies as clip_grad_norm_ does
+    if bool((scale == 1.0).all()):
+        return norms
     for g in grads:
         g.mul_(scale.reshape(count, *([1] * (g.dim() - 1))))
     return norms

@@ -12,7 +12,7 @@ from typing import Callable, Mapping
 
 import torch
 
-from igx.agents.sampling import entropy, log_prob
+from igx.agents.sampling import entropy, log_prob, log_softmax
 
 Outputs = tuple[torch.Tensor, torch.Tensor]  # (logits, values)
 
@@ -89,7 +89,7 @@ def peer_soft_ce(mb: MinibatchView) -> torch.Tensor:
     """ELF's explorer: soft cross-entropy to the (just updated) follower's whole distribution."""
     peer_logits, _ = mb.peer()
     target = torch.softmax(peer_logits, dim=-1)
-    return -(target * torch.log_softmax(mb.logits, dim=-1)).sum(dim=-1)
+    return -(target * log_softmax(mb.logits)).sum(dim=-1)
 
 
 LOSS_TERMS: dict[str, Callable[[MinibatchView], torch.Tensor]] = {

@@ -103,6 +103,26 @@ def test_gradient_clipping_takes_each_seeds_own_norm():
             torch.testing.assert_close(g[s], own)
 
 
+def test_gradients_under_the_bound_keep_their_tensors_and_a_nan_norm_spreads_as_torchs():
+    """No seed over the bound: the multiply by 1 is skipped, the gradients are the same tensors
+    with the same bits. A NaN gradient: NaN everywhere in its seed, as clip_grad_norm_ leaves it."""
+    torch.manual_seed(3)
+    grads = [torch.randn(3, 16, 8) * 1e-3, torch.randn(3, 8) * 1e-3]
+    before = [g.clone() for g in grads]
+    norms = stacked.clip_grad_norms(grads, 0.5)
+    assert (norms < 0.5).all()
+    assert all(torch.equal(g, b) for g, b in zip(grads, before))
+    grads[0][1, 0, 0] = float("nan")
+    own = [torch.nn.Parameter(torch.zeros_like(g[1])) for g in grads]
+    for parameter, g in zip(own, grads):
+        parameter.grad = g[1].clone()
+    torch.nn.utils.clip_grad_norm_(own, 0.5)
+    stacked.clip_grad_norms(grads, 0.5)
+    assert all(torch.equal(g[1].isnan(), p.grad.isnan()) for g, p in zip(grads, own))
+    assert all(g[1].isnan().all() for g in grads)
+    assert torch.equal(grads[0][0], before[0][0]) and torch.equal(grads[1][2], before[1][2])
+
+
 def test_stacked_adam_steps_each_seed_as_adam_even_with_transposed_gradients():
     """The fused CPU Adam applies a non-contiguous gradient in the wrong element order;
     the stacked optimiser hands it contiguous ones (a transposed Linear-weight gradient is the
