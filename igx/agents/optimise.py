@@ -156,6 +156,15 @@ class StackedLearner:
         stacked.write_back(self.networks, self.params)
 
 
+def contiguous_gradients(network) -> None:
+    """Each gradient laid out as its parameter: the fused CPU Adam walks a gradient in its
+    parameter's element order whatever its strides (`StackedAdam.step` says the same)."""
+    for parameter in network.parameters():
+        grad = parameter.grad
+        if grad is not None and grad.stride() != parameter.stride():
+            parameter.grad = grad.contiguous()
+
+
 def stacked_peer(trainers: list[Trainer], peer_name: str | None):
     """A maker of lazily evaluated, cached, gradient-free peer outputs (logits, values) on a
     minibatch, from the peers' parameters as they are now (ELF: the follower just updated);
@@ -236,6 +245,7 @@ class NetworkLearner:
         with section("clip_grad_norm"):
             norm = torch.nn.utils.clip_grad_norm_(self.network.parameters(), self.max_grad_norm)
         with section("adam_step"):
+            contiguous_gradients(self.network)
             self.optimizer.step()
         return norm
 

@@ -33,6 +33,15 @@ def seed_words(seed: int, stream: int, count: int = 1) -> list[int]:
     return [int(w & 0x7FFF_FFFF_FFFF_FFFF) for w in words]
 
 
+def fused_adam(network) -> bool:
+    """Whether `network`'s own optimiser steps with torch's fused Adam kernel: recurrent networks,
+    which step their own optimiser (`NetworkLearner`): one pass over each tensor where the
+    for-loop Adam makes several (ViZDoom's 4.8M parameters: 22.5 ms a step -> 2.6 ms).
+    Feed-forward networks' optimisers only hold the state `stacked.StackedAdam` steps (None:
+    torch's default). docs/decisions.md "Recurrent networks step with the fused Adam"."""
+    return True if getattr(network, "recurrent", False) else None
+
+
 def make_generator(seed_value: int) -> torch.Generator:
     generator = torch.Generator()
     generator.manual_seed(seed_value)
@@ -100,7 +109,8 @@ class Trainer:
 
     def build_stream(self, stream: spec.Stream) -> StreamState:
         network = self.networks[stream.network]
-        optimizer = torch.optim.Adam(network.parameters(), lr=self.settings.lr, eps=self.settings.adam_eps)
+        optimizer = torch.optim.Adam(network.parameters(), lr=self.settings.lr, eps=self.settings.adam_eps,
+                                     fused=fused_adam(network))
         env = self.train_env()
         policy = build_policy(stream.data_policy, peer=stream.peer, num_envs=env.num_envs,
                               max_steps=env.max_steps, generator=self.generator)
@@ -190,6 +200,10 @@ class Trainer:
             net.load_state_dict(state["networks"][name])
         for s in self.streams:
             s.optimizer.load_state_dict(state["optimizers"][s.stream.name])
+            # a checkpoint's param group carries the kernel choice of the code that wrote it
+            # (None before recurrent networks took the fused one): the kernel is this code's choice
+            for group in s.optimizer.param_groups:
+                group["fused"] = fused_adam(self.networks[s.stream.network])
             s.collector.load_state_dict(decode(state["collectors"][s.stream.name]))
         self.eval_env.load_state_dict(decode(state["eval_env"]))
         self.generator.set_state(state["generator"])

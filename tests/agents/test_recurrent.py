@@ -212,3 +212,49 @@ def test_elf_follower_and_explorer_take_one_pass_over_the_shared_trunk(monkeypat
     assert shared_counts[0] == 16 and own_counts[0] == 24
     assert own_counts[1] - shared_counts[1] == 64
     assert RecurrentActorCritic.shared_trunk_features  # the default
+
+
+def test_recurrent_optimisers_step_fused_and_a_resumed_checkpoint_keeps_the_kernel():
+    """ViZDoom's optimisers take torch's fused Adam (one pass a tensor); a checkpoint from code
+    that wrote fused=None resumes on the fused kernel too; feed-forward optimisers (state only,
+    StackedAdam steps them) keep torch's default."""
+    trainer, resumed = Trainer(tiny("elf"), 0), Trainer(tiny("elf"), 0)
+    minigrid = Trainer({**resolve("ppo", "late_explore", "minigrid", {}).config, "seed": 0}, 0)
+    try:
+        assert all(s.optimizer.param_groups[0]["fused"] is True for s in trainer.streams)
+        assert all(s.optimizer.param_groups[0]["fused"] is None for s in minigrid.streams)
+        update_group([trainer])
+        state = trainer.state_dict()
+        for optimiser_state in state["optimizers"].values():
+            for group in optimiser_state["param_groups"]:
+                group["fused"] = None  # as written before recurrent networks stepped fused
+        resumed.load_state_dict(state)
+        assert all(group["fused"] is True for s in resumed.streams for group in s.optimizer.param_groups)
+    finally:
+        for t in (trainer, resumed, minigrid):
+            t.close()
+
+
+def test_the_fused_step_matches_adam_to_rounding_even_on_a_transposed_gradient():
+    """The fused CPU kernel walks a gradient in its parameter's element order whatever its strides;
+    NetworkLearner hands it gradients laid out as their parameters (`contiguous_gradients`)."""
+    from igx.agents.optimise import contiguous_gradients
+
+    torch.manual_seed(4)
+    nets = [torch.nn.Sequential(torch.nn.Linear(6, 5), torch.nn.Linear(5, 3)) for _ in range(2)]
+    nets[1].load_state_dict(nets[0].state_dict())
+    fused = torch.optim.Adam(nets[0].parameters(), lr=0.05, fused=True)
+    plain = torch.optim.Adam(nets[1].parameters(), lr=0.05)
+    for step in range(5):
+        for net in nets:
+            grads = [torch.randn(p.shape[::-1], generator=torch.Generator().manual_seed(step * 10 + i)).t()
+                     if p.dim() == 2 else torch.randn(p.shape, generator=torch.Generator().manual_seed(step * 10 + i))
+                     for i, p in enumerate(net.parameters())]
+            for p, g in zip(net.parameters(), grads):
+                p.grad = g
+        assert not nets[0][0].weight.grad.is_contiguous()
+        contiguous_gradients(nets[0])
+        fused.step()
+        plain.step()
+    for a, b in zip(nets[0].parameters(), nets[1].parameters()):
+        torch.testing.assert_close(a, b, rtol=1e-6, atol=1e-7)
