@@ -54,6 +54,12 @@ def igx_trained_group(**params) -> dict:
     return measure_trained_group(**params)
 
 
+def igx_worker_costs(**params) -> dict:
+    from igx.bench.worker_costs import measure_worker_costs
+
+    return measure_worker_costs(**params)
+
+
 def sb3_training(**params) -> dict:
     from igx.bench.sb3_baseline import measure_sb3_training
 
@@ -87,6 +93,7 @@ MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "igx_profile": igx_profile,
     "igx_evaluation": igx_evaluation,
     "igx_trained_group": igx_trained_group,
+    "igx_worker_costs": igx_worker_costs,
     "sb3_training": sb3_training,
     "sb3_profile": sb3_profile,
 }

@@ -149,9 +149,18 @@ def trained_section(summary: dict) -> list[str]:
                      f"with neither), {entry['seeds']} seeds")
     cut = summary.get("slice_projection") or {}
     if cut:
+        extra = (f" + {cut['start_s']:.1f} s the worker's start + {cut['registry_s']:.1f} s registry writes"
+                 if "registry_s" in cut else "")
         lines.append(f"  projected `{cut['command']}`: {cut['projected_wall_s'] / 60:.1f} min "
                      f"({cut['training_s'] / 60:.1f} training + {cut['evaluation_s'] / 60:.1f} evaluation + "
-                     f"{cut['checkpoint_s'] / 60:.1f} checkpoints, one worker; not booked: {cut['not_booked']})")
+                     f"{cut['checkpoint_s'] / 60:.1f} checkpoints{extra}, one worker; not booked: {cut['not_booked']})")
+    worker = summary.get("worker_costs") or {}
+    if worker:
+        lines.append(f"  a worker's costs (igx.bench.worker_costs): start {worker['worker_start_s']:.2f} s, "
+                     f"{worker['seeds']} runs built {worker['group_build_s']:.2f} s; registry writes: an evaluation "
+                     f"{1000 * worker['evaluation_write_s']:.1f} ms, a flush {1000 * worker['flush_write_s']:.1f} ms, "
+                     f"a checkpoint's record {1000 * worker['checkpoint_record_s']:.1f} ms, an update's record "
+                     f"{1e6 * worker['update_record_s']:.0f} µs")
     return lines
 
 

@@ -101,6 +101,9 @@ def plan(options: BenchOptions) -> list[Measurement]:
         Measurement("profile/ppo/igx_grouped", "igx_profile", {"algo": "ppo", "seeds": GROUP_SEEDS, **window},
                     f"time shares, PPO, igx, {GROUP_SEEDS} seeds together (a worker's default batch)"),
         Measurement("evaluation", "igx_evaluation", {"repeats": options.repeats}, "one evaluation (512 episodes)"),
+        Measurement("worker_costs", "igx_worker_costs", {"seeds": 2 if options.quick else GROUP_SEEDS,
+                                                         "repeats": options.repeats},
+                    "a worker's start and registry writes"),
         *trained_groups(options),
     ]
     if options.bf16:

@@ -142,13 +142,16 @@ def trained_summary(results: dict[str, dict]) -> dict:
     return summary
 
 
-def slice_projection(trained: dict) -> dict:
+def slice_projection(trained: dict, worker: dict | None = None) -> dict:
     """The projected wall time of one real slice, `igx run --algo ppo --env late_explore --seeds 10
     --jobs 1` (one worker trains the 10-seed group, as the bench's group measurements do: training
     at the run-average speed, then every evaluation of every seed at the trained policies'
-    run-average cost), to check against a measured run. (`--jobs 2` would split the ten seeds into
-    two workers of five: another measurement.)"""
-    from igx.agents.config import TRAINING_DEFAULTS
+    run-average cost, every checkpoint's files, and where `worker` (`igx.bench.worker_costs`) is
+    measured, the worker's start and its registry writes), to check against a measured run.
+    (`--jobs 2` would split the ten seeds into two workers of five: another measurement.)"""
+    from igx.agents.config import TRAINING_DEFAULTS, frames_per_update
+    from igx.agents import spec
+    from igx.runs.sink import FLUSH_SECONDS
 
     if "late_explore" not in trained:
         return {}
@@ -156,12 +159,22 @@ def slice_projection(trained: dict) -> dict:
     frames, seeds = int(TRAINING_DEFAULTS["frames"]), late["seeds"]
     config = projection.figure2_config("ppo")
     training_s = seeds * frames / late["run_average_fps"]["distinct_inputs"]
-    evaluation_s = seeds * projection.evaluations_per_run(config) * late["run_average_evaluation_s"]
-    checkpoint_s = seeds * projection.checkpoints_per_run(config) * late["run_average_checkpoint_s"]
-    return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds} --jobs 1", "training_s": training_s,
-            "evaluation_s": evaluation_s, "checkpoint_s": checkpoint_s,
-            "projected_wall_s": training_s + evaluation_s + checkpoint_s,
-            "not_booked": "the worker's start and its registry writes (metric rows, heartbeats)"}
+    evaluations, checkpoints = projection.evaluations_per_run(config), projection.checkpoints_per_run(config)
+    evaluation_s = seeds * evaluations * late["run_average_evaluation_s"]
+    checkpoint_s = seeds * checkpoints * late["run_average_checkpoint_s"]
+    booked = {"training_s": training_s, "evaluation_s": evaluation_s, "checkpoint_s": checkpoint_s}
+    not_booked = "the `igx run` process's own start, and waits on the registry when other writes hold it"
+    if worker:
+        updates = -(-frames // frames_per_update(spec.get_algorithm("ppo"), config))
+        flushes = (training_s + evaluation_s + checkpoint_s) / FLUSH_SECONDS  # at most one each period, each seed
+        booked["start_s"] = worker["worker_start_s"] + worker["group_build_s"]
+        booked["registry_s"] = seeds * (evaluations * worker["evaluation_write_s"]
+                                        + checkpoints * worker["checkpoint_record_s"]
+                                        + updates * worker["update_record_s"]) + seeds * flushes * worker["flush_write_s"]
+    else:
+        not_booked = "the worker's start and its registry writes (metric rows, heartbeats)"
+    return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds} --jobs 1", **booked,
+            "projected_wall_s": sum(booked.values()), "not_booked": not_booked}
 
 
 def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, trained: dict) -> dict:
@@ -234,7 +247,9 @@ def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
         "measurement_wall_s": {label: r["process"]["wall_s"] for label, r in results.items()},
         "evaluation": evaluation,
         "trained_policies": trained,
-        "slice_projection": slice_projection(trained),
+        "worker_costs": {k: v for k, v in results["worker_costs"].items() if k not in ("samples", "process")}
+        if "worker_costs" in results else {},
+        "slice_projection": slice_projection(trained, results.get("worker_costs")),
         **projection_summary(results, evaluation, jobs=len(usable_cores()), trained=trained),
         "precision": precision_summary(options),
         "versions": versions(),

@@ -14,7 +14,7 @@ from clitools import igx, igx_json
 
 TOP_LEVEL_KEYS = ("ppo", "ppo_grouped_10", "elf", "env_steps", "time_shares", "peak_rss_mb", "evaluation",
                   "algorithms_fps", "projection_hours", "projection", "precision", "versions", "threads",
-                  "trained_policies", "slice_projection")
+                  "trained_policies", "slice_projection", "worker_costs")
 FIGURES = {
     "ppo": ("igx_fps", "sb3_fps", "ratio_vs_sb3", "igx_fps_cpu_time", "sb3_fps_cpu_time", "ratio_vs_sb3_cpu_time"),
     "ppo_grouped_10": ("igx_fps", "igx_fps_per_seed", "sb3_fps", "ratio_vs_sb3", "ratio_vs_igx_one_run"),
@@ -283,3 +283,28 @@ def test_the_trained_policies_evaluation_cost_is_booked_for_every_run():
     assert hours["with_eval_trained_policies"] == pytest.approx(hours["without_eval"] + 720 / 2)
     assert hours["best_with_eval_trained_policies"] == pytest.approx(hours["best_without_eval"] + 720 / 2)
     assert "with_eval_trained_policies" not in projection_summary(results, evaluation, 2, {})["projection_hours"]
+
+
+def test_the_slice_books_the_workers_start_and_registry_writes(bench):
+    """The real worker's costs beside the training: measured (positive), and added up by hand."""
+    from igx.bench.summary import slice_projection
+
+    worker = bench["worker_costs"]
+    for key in ("worker_start_s", "group_build_s", "evaluation_write_s", "flush_write_s", "update_record_s"):
+        assert positive_finite(worker[key]), key
+    assert worker["checkpoint_record_s"] >= 0
+    cut = bench["slice_projection"]
+    assert cut["projected_wall_s"] == pytest.approx(sum(cut[k] for k in ("training_s", "evaluation_s", "checkpoint_s",
+                                                                         "start_s", "registry_s")))
+    trained = {"late_explore": {"seeds": 10, "run_average_fps": {"distinct_inputs": 2**20 * 10 / 300.0},
+                                "run_average_evaluation_s": 0.02, "run_average_checkpoint_s": 0.01}}
+    costs = {"worker_start_s": 1.5, "group_build_s": 0.5, "evaluation_write_s": 0.003, "flush_write_s": 0.002,
+             "update_record_s": 1e-5, "checkpoint_record_s": 0.004}
+    by_hand = slice_projection(trained, costs)
+    # 129 evaluations and 52 checkpoints a run (512 updates), 10 runs; a flush each 2 s of the run's wall
+    wall = 300.0 + 10 * 129 * 0.02 + 10 * 52 * 0.01
+    registry = 10 * (129 * 0.003 + 52 * 0.004 + 512 * 1e-5) + 10 * (wall / 2.0) * 0.002
+    assert by_hand["start_s"] == pytest.approx(2.0)
+    assert by_hand["registry_s"] == pytest.approx(registry)
+    assert by_hand["projected_wall_s"] == pytest.approx(wall + 2.0 + registry)
+    assert "registry_s" not in slice_projection(trained) and "registry" in slice_projection(trained)["not_booked"]
