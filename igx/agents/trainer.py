@@ -33,10 +33,10 @@ def seed_words(seed: int, stream: int, count: int = 1) -> list[int]:
     return [int(w & 0x7FFF_FFFF_FFFF_FFFF) for w in words]
 
 
-def fused_adam(network) -> bool:
+def fused_adam(network) -> bool | None:
     """Whether `network`'s own optimiser steps with torch's fused Adam kernel: recurrent networks,
     which step their own optimiser (`NetworkLearner`): one pass over each tensor where the
-    for-loop Adam makes several (ViZDoom's 4.8M parameters: 22.5 ms a step -> 2.6 ms).
+    for-loop Adam makes several (a ViZDoom ELF update's steps: 12 ms each -> 3.4 ms).
     Feed-forward networks' optimisers only hold the state `stacked.StackedAdam` steps (None:
     torch's default). docs/decisions.md "Recurrent networks step with the fused Adam"."""
     return True if getattr(network, "recurrent", False) else None
