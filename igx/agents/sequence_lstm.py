@@ -57,17 +57,22 @@ def _packed_product(x: torch.Tensor, packed: torch.Tensor) -> torch.Tensor:
 
 
 @functools.cache
-def packed_products_available() -> bool:
-    """Whether this torch carries oneDNN's prepacked linear (its CPU builds for x86 do) and it
-    gives the plain product on a small probe: a private operator, so it is tried, not assumed."""
+def packed_products_available(dtype: torch.dtype = torch.float32) -> bool:
+    """Whether this torch carries oneDNN's prepacked linear (its CPU builds for x86 do) for `dtype`
+    and it gives the plain product on a small probe: a private operator, so it is tried, not
+    assumed. Per dtype, because oneDNN's bf16 packing needs AVX-512 (BW, VL, DQ) or AVX-NE-CONVERT:
+    on an AVX2-only CPU fp32 packs and bf16 (`--precision bf16`, emulated there) takes the plain
+    product."""
     if not torch.backends.mkldnn.is_available():
         return False
     try:
-        weight, rows = torch.linspace(-1.0, 1.0, 48).reshape(8, 6), torch.linspace(0.5, -0.5, 12).reshape(2, 6)
+        weight = torch.linspace(-1.0, 1.0, 48).reshape(8, 6).to(dtype)
+        rows = torch.linspace(0.5, -0.5, 12).reshape(2, 6).to(dtype)
         packed = _packed_product(rows, torch.ops.mkldnn._reorder_linear_weight(weight, 2))
     except (AttributeError, RuntimeError, TypeError):
         return False
-    return torch.allclose(packed, rows.mm(weight.t()), rtol=1e-5, atol=1e-6)
+    tolerance = 1e-5 if dtype == torch.float32 else 2e-2  # bf16 keeps 8 bits of mantissa
+    return torch.allclose(packed.float(), rows.mm(weight.t()).float(), rtol=tolerance, atol=tolerance)
 
 
 class _PackedWeights:
@@ -95,11 +100,12 @@ class _PackedRecurrentProduct(torch.autograd.Function):
 def recurrent_gates(weight_hh: torch.Tensor, rows: int, packed: bool):
     """The step's gates, (projected x_t, h_{t-1}) -> projected + h_{t-1} W_hh^T, W_hh detached
     (cast to autocast's dtype once where it is on): with `packed`, W_hh packed once for the whole
-    sequence batch (`packed_products_available` says where it can be), else one plain product a step."""
+    sequence batch where oneDNN packs W_hh's dtype (`packed_products_available`), else one plain
+    product a step."""
     weight = weight_hh.detach()
     if torch.is_autocast_enabled("cpu"):  # cast once: autocast would cast this non-leaf at every step
         weight = weight.to(torch.get_autocast_dtype("cpu"))
-    if packed:
+    if packed and packed_products_available(weight.dtype):
         weights = _PackedWeights(weight, rows, backward=torch.is_grad_enabled())
         return lambda projected, h: projected + _PackedRecurrentProduct.apply(h.to(weight.dtype), weights)
     recurrent = weight.t()

@@ -115,3 +115,48 @@ def test_the_packed_product_runs_where_torch_has_it():
         plain, _ = lstm_sequence(cell, encoded, torch.zeros(2, 16), torch.ones(6, 2, 1))
         packed, _ = lstm_sequence(cell, encoded, torch.zeros(2, 16), torch.ones(6, 2, 1), packed=True)
     torch.testing.assert_close(packed.float(), plain.float(), atol=0.02, rtol=0.02)
+
+
+def onednn_packs_bf16(flags: set[str]) -> bool:
+    """oneDNN's bf16 weight packing needs AVX-512 (BW, VL, DQ) or AVX-NE-CONVERT (torch's message)."""
+    return {"avx512bw", "avx512vl", "avx512dq"} <= flags or "avx_ne_convert" in flags
+
+
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64") or not torch.backends.mkldnn.is_available(),
+                    reason="oneDNN's packed linear is probed on x86 builds of torch")
+def test_bf16_packs_where_onednn_can_and_trains_with_the_plain_product_elsewhere():
+    """The probe answers per dtype, as the CPU allows: on an AVX2-only CPU oneDNN packs fp32 but
+    refuses bf16, and a bf16 sequence (`--precision bf16`, emulated there) once died in
+    `mkldnn_reorder_linear_weight`; it now takes the plain product, forward and back."""
+    from igx.cpu import cpu_flags
+
+    assert packed_products_available(torch.float32)
+    assert packed_products_available(torch.bfloat16) == onednn_packs_bf16(cpu_flags())
+    cell = nn.LSTMCell(16, 8)
+    encoded = torch.randn(6, 2, 16, generator=torch.Generator().manual_seed(3), requires_grad=True)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        features, last = lstm_sequence(cell, encoded, torch.zeros(2, 16), torch.ones(6, 2, 1), packed=True)
+    (features.float().sum() + last.float().sum()).backward()
+    assert all(torch.isfinite(t).all() for t in (encoded.grad, cell.weight_hh.grad, cell.weight_ih.grad))
+
+
+def test_the_packed_switch_packs_only_the_dtypes_the_probe_accepts(monkeypatch):
+    """Where the probe refuses a dtype, `packed=True` never packs it (packing would raise); fp32,
+    accepted, still packs: the dispatch is per dtype, whatever this CPU is."""
+    from igx.agents import sequence_lstm
+
+    class Packing(Exception):
+        pass
+
+    def refuse(*_args, **_kwargs):
+        raise Packing
+
+    monkeypatch.setattr(sequence_lstm, "packed_products_available", lambda dtype=torch.float32: dtype == torch.float32)
+    monkeypatch.setattr(sequence_lstm, "_PackedWeights", refuse)
+    cell = nn.LSTMCell(16, 8)
+    encoded, memory, keep = torch.randn(4, 2, 16), torch.zeros(2, 16), torch.ones(4, 2, 1)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        features, _ = lstm_sequence(cell, encoded, memory, keep, packed=True)
+    assert features.shape == (4, 2, 8)
+    with pytest.raises(Packing):
+        lstm_sequence(cell, encoded, memory, keep, packed=True)
