@@ -71,8 +71,8 @@ def packed_products_available(dtype: torch.dtype = torch.float32) -> bool:
         packed = _packed_product(rows, torch.ops.mkldnn._reorder_linear_weight(weight, 2))
     except (AttributeError, RuntimeError, TypeError):
         return False
-    tolerance = 1e-5 if dtype == torch.float32 else 2e-2  # bf16 keeps 8 bits of mantissa
-    return torch.allclose(packed.float(), rows.mm(weight.t()).float(), rtol=tolerance, atol=tolerance)
+    rtol, atol = (1e-5, 1e-6) if dtype == torch.float32 else (2e-2, 2e-2)  # bf16 keeps 8 bits of mantissa
+    return torch.allclose(packed.float(), rows.mm(weight.t()).float(), rtol=rtol, atol=atol)
 
 
 class _PackedWeights:

@@ -163,18 +163,23 @@ def slice_projection(trained: dict, worker: dict | None = None) -> dict:
     evaluation_s = seeds * evaluations * late["run_average_evaluation_s"]
     checkpoint_s = seeds * checkpoints * late["run_average_checkpoint_s"]
     booked = {"training_s": training_s, "evaluation_s": evaluation_s, "checkpoint_s": checkpoint_s}
-    not_booked = "the `igx run` process's own start, and waits on the registry when other writes hold it"
+    not_booked = "the worker's start and its registry writes (metric rows, heartbeats)"
     if worker:
+        not_booked = "the `igx run` process's own start, and waits on the registry when other writes hold it"
         updates = -(-frames // frames_per_update(spec.get_algorithm("ppo"), config))
         flushes = (training_s + evaluation_s + checkpoint_s) / FLUSH_SECONDS  # at most one each period, each seed
         booked["start_s"] = worker["worker_start_s"] + worker["group_build_s"]
         booked["registry_s"] = seeds * (evaluations * worker["evaluation_write_s"]
                                         + checkpoints * worker["checkpoint_record_s"]
                                         + updates * worker["update_record_s"]) + seeds * flushes * worker["flush_write_s"]
-    else:
-        not_booked = "the worker's start and its registry writes (metric rows, heartbeats)"
     return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds} --jobs 1", **booked,
             "projected_wall_s": sum(booked.values()), "not_booked": not_booked}
+
+
+def worker_costs_summary(results: dict[str, dict]) -> dict:
+    """The worker's measured costs (igx.bench.worker_costs), without their samples and process facts."""
+    costs = results.get("worker_costs", {})
+    return {key: value for key, value in costs.items() if key not in ("samples", "process")}
 
 
 def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, trained: dict) -> dict:
@@ -247,8 +252,7 @@ def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
         "measurement_wall_s": {label: r["process"]["wall_s"] for label, r in results.items()},
         "evaluation": evaluation,
         "trained_policies": trained,
-        "worker_costs": {k: v for k, v in results["worker_costs"].items() if k not in ("samples", "process")}
-        if "worker_costs" in results else {},
+        "worker_costs": worker_costs_summary(results),
         "slice_projection": slice_projection(trained, results.get("worker_costs")),
         **projection_summary(results, evaluation, jobs=len(usable_cores()), trained=trained),
         "precision": precision_summary(options),

@@ -103,30 +103,31 @@ def sink_write_seconds(home: Path, repeats: int) -> tuple[list[float], ...]:
             nonlocal frames
             frames += 2048
             values = dict.fromkeys(keys, 0.5)
-            began = time.perf_counter()
-            sink.progress(UpdateProgress(updates=frames // 2048, frames=frames, frames_total=2**20,
-                                         frames_per_second=3000.0, losses=main_losses(values)))
-            sink.metrics(frames, values)
-            record.append(time.perf_counter() - began)
+
+            def record_update() -> None:
+                sink.progress(UpdateProgress(updates=frames // 2048, frames=frames, frames_total=2**20,
+                                             frames_per_second=3000.0, losses=main_losses(values)))
+                sink.metrics(frames, values)
+
+            timed_into(record, record_update)
 
         for _ in range(repeats):
             for _ in range(UPDATES_PER_EVALUATION):
                 update_record()
             result = EvalResult(frames=frames, return_mean=0.5, return_std=0.1, episode_length_mean=20.0,
                                 success_rate=0.5, episodes=512)
-            began = time.perf_counter()
-            sink.evaluation(result)
-            evaluation.append(time.perf_counter() - began)
+            timed_into(evaluation, lambda: sink.evaluation(result))
             update_record()
-            began = time.perf_counter()
-            sink.flush()
-            flush.append(time.perf_counter() - began)
+            timed_into(flush, sink.flush)
             trainer.frames = frames  # each checkpoint a new one, as every ten updates
-            began = time.perf_counter()
-            checkpoint(run)
-            saves.append(time.perf_counter() - began)
-            began = time.perf_counter()
-            write_checkpoint_files(home / "files.pt", trainer.state_dict())
-            files.append(time.perf_counter() - began)
+            timed_into(saves, lambda: checkpoint(run))
+            timed_into(files, lambda: write_checkpoint_files(home / "files.pt", trainer.state_dict()))
         trainer.close()
     return evaluation, flush, record, saves, files
+
+
+def timed_into(samples: list[float], call) -> None:
+    """Appends the wall seconds of one `call()` to `samples`."""
+    began = time.perf_counter()
+    call()
+    samples.append(time.perf_counter() - began)
