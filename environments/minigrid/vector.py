@@ -11,9 +11,11 @@ but keeps every env's grid as an encoded array (N, cells, 3) and answers with ta
   opened by ``toggle``) switches to the table of its new layout, computed once per layout.
 
 Per-env Python runs only on rare events: pickups, drops, toggled doors and episode resets (each env
-draws its next episode from its own generator, ``episode.draw_episode``, exactly as the gymnasium
-env does). Ended episodes are reset in the same step (``info["final_obs"]`` keeps their last
-observation), as gymnasium's ``SyncVectorEnv`` does with ``AutoresetMode.SAME_STEP``.
+draws its next episode from its own generator, the numbers of ``episode.draw_episode``, exactly as
+the gymnasium env does; it draws them ``DRAWS_AHEAD`` episodes at a time, ``episode.draw_episodes``,
+and keeps the ones not used yet in its state). Ended episodes are reset in the same step
+(``info["final_obs"]`` keeps their last observation), as gymnasium's ``SyncVectorEnv`` does with
+``AutoresetMode.SAME_STEP``.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from environments.base import Seed, checked_actions, make_generator
 from environments.minigrid.encoding import (
     BALL, DOOR, DOOR_CLOSED, DOOR_OPEN, EMPTY, GREY, NUM_ACTIONS, WALL, goal_color_id, passable_of_encoding,
 )
-from environments.minigrid.episode import draw_episode
+from environments.minigrid.episode import DRAWS_PER_EPISODE, draw_episodes
 from environments.minigrid.expert import DONE, DROP, FORWARD, PICKUP, TOGGLE
 from environments.minigrid.layouts import LayoutBank
 from environments.minigrid.maps import get_map
@@ -36,7 +38,11 @@ OBSERVATION_KEYS = ("image", "observed_color", "expert", "step")
 _ACTION_COLUMN = np.array([0, 1, 2, STAY, STAY, STAY, STAY], dtype=np.int64)  # next_pose column per action
 _PATTERN_WEIGHTS = (1 << np.arange(9)).astype(np.int64)
 _EMPTY_CELL = np.array([EMPTY, 0, 0], dtype=np.uint8)
-_STATE_ARRAYS = ("cells", "passable", "pose", "goal", "carrying", "step_count", "observed_color")  # per env
+_STATE_ARRAYS = ("cells", "passable", "pose", "goal", "carrying", "step_count", "observed_color",
+                 "episode_draws", "draws_used")  # per env
+# episode starts drawn per call of the generator: one call for 32 episodes costs about what one
+# episode's three calls do (an episode's draws: ~9 us as three calls, ~0.3 us drawn 32 ahead)
+DRAWS_AHEAD = 32
 _GOAL_COLOR_IDS = np.array([goal_color_id(0), goal_color_id(1)], dtype=np.uint8)  # red 0, blue 2
 
 
@@ -64,6 +70,12 @@ class MinigridVecEnv:
         self.step_count = np.zeros(n, dtype=np.int64)
         self.observed_color = np.full(n, GREY, dtype=np.int64)
         self.layout = np.zeros(n, dtype=np.int64)  # row of self.layouts for the env's current grid
+        # each env's next episode starts, drawn ahead from its generator (which stands after them);
+        # draws_used of them are spent, DRAWS_AHEAD: none left (a fresh env draws on its first reset)
+        self.episode_draws = np.zeros((n, DRAWS_AHEAD, DRAWS_PER_EPISODE), dtype=np.int8)
+        self.draws_used = np.full(n, DRAWS_AHEAD, dtype=np.int64)
+        height = self.spec.height
+        self.start_poses = np.array([(x * height + y) * 4 for x, y in self.spec.start_cells], dtype=np.int64)
 
     # -- the VecEnv protocol --------------------------------------------------------------------------
 
@@ -104,6 +116,8 @@ class MinigridVecEnv:
             "step_count": self.step_count.copy(),
             "observed_color": self.observed_color.copy(),
             "rng_states": [rng.bit_generator.state for rng in self.rngs],
+            "episode_draws": self.episode_draws.copy(),
+            "draws_used": self.draws_used.copy(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -116,6 +130,9 @@ class MinigridVecEnv:
             getattr(self, name)[:] = state[name]
         for rng, rng_state in zip(self.rngs, state["rng_states"], strict=True):
             rng.bit_generator.state = rng_state
+        # a state saved before draws were kept ahead has none: the generator's state is the next draw
+        self.episode_draws[:] = state.get("episode_draws", 0)
+        self.draws_used[:] = state.get("draws_used", DRAWS_AHEAD)
         self.layout[:] = [self.layouts.row_for(g, p) for g, p in zip(self.goal, self.passable)]
 
     # -- several env sets stepped as one ---------------------------------------------------------------
@@ -180,10 +197,13 @@ class MinigridVecEnv:
             self.layout[i] = self.layouts.row_for(self.goal[i], self.passable[i])
 
     def _start_episodes(self, envs: np.ndarray) -> None:
-        starts = [draw_episode(self.rngs[i], self.spec) for i in envs]
-        goals = np.array([s.goal_index for s in starts], dtype=np.int64)
-        height = self.spec.height
-        self.pose[envs] = [(s.start[0] * height + s.start[1]) * 4 + s.direction for s in starts]
+        for i in envs[self.draws_used[envs] == DRAWS_AHEAD]:
+            self.episode_draws[i] = draw_episodes(self.rngs[i], self.spec, DRAWS_AHEAD)
+            self.draws_used[i] = 0
+        drawn = self.episode_draws[envs, self.draws_used[envs]].astype(np.int64)  # (M, 3)
+        self.draws_used[envs] += 1
+        goals = drawn[:, 0]
+        self.pose[envs] = self.start_poses[drawn[:, 1]] + drawn[:, 2]
         self.goal[envs] = goals
         self.cells[envs] = self.tables.templates[goals]
         self.passable[envs] = self.tables.pristine_passable
@@ -197,10 +217,13 @@ class MinigridVecEnv:
     def _observe(self, envs: np.ndarray) -> dict[str, np.ndarray]:
         """Observations of ``envs`` (and the remembered colour updated from what they see)."""
         pose = self.pose[envs]
-        view = self.cells[envs[:, None], self.tables.view_cells[pose]]  # (M, 9, 3)
+        # (M, 9, 3): each env's 9 view cells, gathered as rows of the (N * cells, 3) grid by one
+        # flat index; np.take along one axis runs 2.4x faster than indexing with (env, cell) pairs
+        cells = np.take(self.tables.view_cells, pose, axis=0) + (envs * self.tables.num_cells)[:, None]
+        view = np.take(self.cells.reshape(-1, 3), cells.reshape(-1), axis=0).reshape(len(envs), -1, 3)
         obj = view[:, :, 0]
         opaque = (obj == WALL) | ((obj == DOOR) & (view[:, :, 2] != DOOR_OPEN))
-        visible = VISIBILITY[opaque @ _PATTERN_WEIGHTS]
+        visible = np.take(VISIBILITY, opaque @ _PATTERN_WEIGHTS, axis=0)
         view *= visible[:, :, None]
         # The agent's own cell shows what it carries (Minigrid draws the carried object there).
         carrying = self.carrying[envs]
