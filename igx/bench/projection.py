@@ -17,10 +17,12 @@ SECONDS_PER_HOUR = 3600.0
 SEEDS = 10
 
 
-def algorithm_speeds(measured: dict[str, float], figure2: list[str]) -> dict[str, dict]:
+def algorithm_speeds(measured: dict[str, float], figure2: list[str],
+                     relative: set[str] = frozenset()) -> dict[str, dict]:
     """frames/s of every Figure-2 algorithm, and where each figure comes from.
 
-    Measured ones are used as they are; Teacher Distill then PPO runs Teacher Distill's stream
+    Measured ones are used as they are (`relative`: those measured as a ratio to PPO's speed in
+    alternating windows, times PPO's one-run speed); Teacher Distill then PPO runs Teacher Distill's stream
     for `distill_fraction` of its frames and PPO's after, so its time per frame is theirs mixed
     in that proportion; an algorithm not measured takes PPO's speed (ELF's, for ELF).
     """
@@ -28,7 +30,9 @@ def algorithm_speeds(measured: dict[str, float], figure2: list[str]) -> dict[str
 
     speeds = {}
     for algo in figure2:
-        if algo in measured:
+        if algo in relative:
+            speeds[algo] = {"fps": measured[algo], "source": "measured: its speed over PPO's, alternating windows, x PPO's"}
+        elif algo in measured:
             speeds[algo] = {"fps": measured[algo], "source": "measured"}
         elif algo == "teacher_distill_ppo" and "teacher_distill" in measured:
             share = float(resolve(algo, "late_explore", "minigrid", {}).config["distill_fraction"])

@@ -61,8 +61,10 @@ def make_options(quick: bool, repeats: int | None, seconds: float | None, burn_i
 
 
 def training(label: str, algo: str, seeds: int, options: BenchOptions, title: str,
-             precision: str = "fp32") -> Measurement:
+             precision: str = "fp32", against: str | None = None) -> Measurement:
     params = {"algo": algo, "seeds": seeds, "precision": precision, **training_window(options)}
+    if against is not None:  # timed in windows alternating with `against`'s (training.measure_against)
+        params["against"] = against
     return Measurement(label, "igx_training", params, title)
 
 
@@ -71,7 +73,8 @@ def training_window(options: BenchOptions) -> dict:
 
 
 def projection_algorithms(options: BenchOptions) -> list[str]:
-    """Algorithms measured only for the projection (PPO and ELF are measured anyway).
+    """Algorithms measured for the projection, each against PPO in alternating windows (its speed
+    relative to PPO's read within one spell: ELF's own figure beside SB3's is timed alone).
 
     Teacher Distill then PPO is not measured: its two phases are Teacher Distill's and PPO's
     streams, so its speed follows from theirs (``projection.algorithm_speeds``).
@@ -80,7 +83,7 @@ def projection_algorithms(options: BenchOptions) -> list[str]:
         return []
     from igx.agents.spec import figure2_ids
 
-    return [a for a in figure2_ids() if a not in ("ppo", "elf", "teacher_distill_ppo")]
+    return [a for a in figure2_ids() if a not in ("ppo", "teacher_distill_ppo")]
 
 
 def plan(options: BenchOptions) -> list[Measurement]:
@@ -112,7 +115,8 @@ def plan(options: BenchOptions) -> list[Measurement]:
             training("ppo/igx_grouped_bf16", "ppo", GROUP_SEEDS, options,
                      f"PPO, igx, {GROUP_SEEDS} seeds together, bf16", "bf16"),
         ]
-    measurements += [training(f"algo/{algo}", algo, 1, options, f"{algo}, igx, one run (projection)")
+    measurements += [training(f"algo/{algo}", algo, 1, options, f"{algo}, igx, one run against PPO's (projection)",
+                              against="ppo")
                      for algo in projection_algorithms(options)]
     return measurements
 

@@ -109,9 +109,21 @@ def evaluation_summary(result: dict) -> dict:
 
 
 def measured_algorithm_speeds(results: dict[str, dict]) -> dict[str, float]:
-    speeds = {"ppo": fps(results["ppo/igx"]), "elf": fps(results["elf/igx"])}
-    speeds.update({label.split("/", 1)[1]: fps(r) for label, r in results.items() if label.startswith("algo/")})
+    """One run's frames/s of each algorithm measured. An algorithm measured against PPO
+    (`ratio_to_against`, alternating windows) stands at PPO's one-run speed times that ratio: the
+    projection divides these by PPO's one-run speed (its 10-seed factor), so each algorithm's
+    share rests on a ratio of one spell, not on two windows minutes apart."""
+    one_run = fps(results["ppo/igx"])
+    speeds = {"ppo": one_run, "elf": fps(results["elf/igx"])}
+    for label, result in results.items():
+        if label.startswith("algo/"):
+            ratio = result.get("ratio_to_against")
+            speeds[label.split("/", 1)[1]] = one_run * ratio if ratio is not None else fps(result)
     return speeds
+
+
+def relative_algorithms(results: dict[str, dict]) -> set[str]:
+    return {label.split("/", 1)[1] for label, r in results.items() if label.startswith("algo/") and "ratio_to_against" in r}
 
 
 def trained_summary(results: dict[str, dict]) -> dict:
@@ -185,7 +197,8 @@ def worker_costs_summary(results: dict[str, dict]) -> dict:
 def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, trained: dict) -> dict:
     from igx.agents.spec import figure2_ids
 
-    speeds = projection.algorithm_speeds(measured_algorithm_speeds(results), figure2_ids())
+    speeds = projection.algorithm_speeds(measured_algorithm_speeds(results), figure2_ids(),
+                                         relative=relative_algorithms(results))
     one_run = fps(results["ppo/igx"])
     fresh_grouped = grouped = fps(results["ppo/igx_grouped"])
     if trained:  # the group's speed over a whole run, from trained policies' rollouts

@@ -20,15 +20,29 @@ def timed_windows(step: Callable[[], int], seconds: float, repeats: int,
     taking turns on the core.
     """
     (warm_up or step)()
-    rates, cpu_rates, steps_per_window = [], [], []
+    return alternating_windows({"only": step}, seconds, repeats)["only"]
+
+
+def alternating_windows(steps: dict[str, Callable[[], int]], seconds: float, repeats: int) -> dict[str, dict]:
+    """`timed_windows` (without its warm-up) of several steps, taken in turn: each round times one
+    window of every step, in order, so that their ratios are read within the same spells of a
+    host whose speed drifts (a ratio of windows minutes apart carries the drift).
+    "ratio_samples" in each step's result: its rate over the first step's, round by round."""
+    found = {name: {"samples": [], "cpu_samples": [], "steps_per_window": []} for name in steps}
     for _ in range(repeats):
-        units = []
-        steps, wall, cpu = timed_run(lambda: units.append(step()), seconds)
-        rates.append(sum(units) / wall)
-        cpu_rates.append(sum(units) / cpu)
-        steps_per_window.append(steps)
-    return {"samples": rates, "median": statistics.median(rates), "cpu_samples": cpu_rates,
-            "cpu_median": statistics.median(cpu_rates), "steps_per_window": steps_per_window}
+        for name, step in steps.items():
+            units = []
+            count, wall, cpu = timed_run(lambda: units.append(step()), seconds)
+            found[name]["samples"].append(sum(units) / wall)
+            found[name]["cpu_samples"].append(sum(units) / cpu)
+            found[name]["steps_per_window"].append(count)
+    first = found[next(iter(steps))]["samples"]
+    for result in found.values():
+        result["median"] = statistics.median(result["samples"])
+        result["cpu_median"] = statistics.median(result["cpu_samples"])
+        if len(steps) > 1:
+            result["ratio_samples"] = [mine / theirs for mine, theirs in zip(result["samples"], first)]
+    return found
 
 
 def run_steps(step: Callable[[], object], count: int) -> None:

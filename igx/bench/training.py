@@ -20,7 +20,7 @@ import copy
 import torch
 
 from igx.bench.instrument import IGX_SHARES, SectionTimer, igx_sections, profiled_windows
-from igx.bench.timing import run_steps, timed_calls, timed_windows
+from igx.bench.timing import alternating_windows, run_steps, timed_calls, timed_windows
 
 BENCH_ENV = "late_explore"
 
@@ -55,12 +55,17 @@ def lockstep_update(trainers: list) -> int:
 
 def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, burn_in: int,
                          precision: str = "fp32", env_id: str = BENCH_ENV, warm_up_update: bool = True,
-                         switched_off: tuple[str, ...] = ()) -> dict:
+                         switched_off: tuple[str, ...] = (), against: str | None = None) -> dict:
     """Aggregate frames/s of `seeds` trainers of `algo` (1: one run) trained together in one
     process, after `burn_in` updates (or one warm-up update; none where an update takes minutes).
     `switched_off`: recurrent networks' levers turned off, by the name of their switch on
     `igx.agents.recurrent.RecurrentActorCritic` (`batched_encoder`, `sequence_lstm`,
-    `packed_recurrence`, `shared_trunk_features`): a lever's A/B."""
+    `packed_recurrence`, `shared_trunk_features`): a lever's A/B. `against`: a reference
+    algorithm, as many of its trainers built and burned in beside them and timed in windows
+    alternating with theirs (`against_fps`), and `ratio_to_against`, the median of the rounds'
+    ratios: `algo`'s speed relative to the reference's within one spell of the host."""
+    if against is not None:
+        return measure_against(algo, against, seeds, seconds, repeats, burn_in, precision, env_id)
     from igx.agents.recurrent import RecurrentActorCritic
 
     for switch in switched_off:
@@ -81,6 +86,22 @@ def measure_igx_training(algo: str, seeds: int, seconds: float, repeats: int, bu
         trainer.close()  # ViZDoom engines are child processes
     return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "fps": windows,
             "frames_per_update": frames_per_update, "burn_in_updates": burn_in, "switched_off": list(switched_off)}
+
+
+def measure_against(algo: str, against: str, seeds: int, seconds: float, repeats: int, burn_in: int,
+                    precision: str, env_id: str) -> dict:
+    import statistics
+
+    groups = {name: build_trainers(name, seeds, precision, env_id) for name in (algo, against)}
+    steps = {name: (lambda group=group: lockstep_update(group)) for name, group in groups.items()}
+    for step in steps.values():
+        run_steps(step, max(burn_in, 1))
+    windows = alternating_windows({against: steps[against], algo: steps[algo]}, seconds, repeats)
+    trainer = groups[algo][0]
+    return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "fps": windows[algo],
+            "frames_per_update": trainer.frames // max(trainer.updates, 1), "burn_in_updates": burn_in,
+            "switched_off": [], "against": against, "against_fps": windows[against],
+            "ratio_to_against": statistics.median(windows[algo]["ratio_samples"])}
 
 
 def profile_igx_training(algo: str, seconds: float, repeats: int, burn_in: int, precision: str = "fp32",

@@ -167,6 +167,55 @@ def test_the_bf16_group_over_a_run_keeps_its_measured_ratio_to_the_fp32_group():
     assert hours["best_without_eval"] == pytest.approx(hours["without_eval"] / 3.125)
 
 
+def test_alternating_windows_time_each_step_in_turn_and_give_their_ratios():
+    from igx.bench.timing import alternating_windows
+
+    calls = []
+
+    def step(name, frames):
+        def run():
+            calls.append(name)
+            return frames
+        return run
+
+    found = alternating_windows({"reference": step("reference", 10), "other": step("other", 30)}, 0.0, 3)
+    assert calls == ["reference", "other"] * 3  # a window of 0 s is one step: one of each a round, in turn
+    assert [len(found[name]["samples"]) for name in found] == [3, 3]
+    for mine, theirs, ratio in zip(found["other"]["samples"], found["reference"]["samples"], found["other"]["ratio_samples"]):
+        assert ratio == pytest.approx(mine / theirs)
+    assert found["reference"]["ratio_samples"] == [1.0, 1.0, 1.0]
+
+
+def test_an_algorithm_measured_against_ppo_stands_at_ppos_speed_times_its_ratio():
+    """The 10-seed projection divides every algorithm's one-run speed by PPO's (its 10-seed factor):
+    with the algorithms measured as ratios to PPO in alternating windows, PPO's one-run window
+    drops out, so a spell that window met does not move the 10-seed hours (it did: a fast PPO
+    window made every other algorithm look slow against it)."""
+    from igx.bench.summary import measured_algorithm_speeds, projection_summary
+
+    measured = lambda value: {"fps": {"median": value}}  # noqa: E731
+    results = {"ppo/igx": measured(1000.0), "elf/igx": measured(500.0), "ppo/igx_grouped": measured(4000.0),
+               "algo/elf": {**measured(900.0), "ratio_to_against": 0.6},
+               "algo/advisor": {**measured(700.0), "ratio_to_against": 0.8},
+               "algo/teacher_distill": measured(2000.0)}  # timed alone: taken as it is
+    speeds = measured_algorithm_speeds(results)
+    assert speeds == {"ppo": 1000.0, "elf": 600.0, "advisor": 800.0, "teacher_distill": 2000.0}
+    trained = {"late_explore": {"run_average_fps": {"distinct_inputs": 3000.0}}}
+    evaluation = {"max_steps": 162, "untrained_policy_s": 0.0, "time_limit_bound_s": 0.0}
+    summary = projection_summary(results, evaluation, 2, trained)
+    assert summary["algorithms_fps"]["advisor"]["source"].startswith("measured: its speed over PPO's")
+    assert summary["algorithms_fps"]["teacher_distill"]["source"] == "measured"
+
+    def grouped_hours(ppo_window: float) -> float:
+        return projection_summary({**results, "ppo/igx": measured(ppo_window)}, evaluation, 2,
+                                  trained)["projection_hours"]["batch_seeds_10_without_eval"]
+
+    # Teacher Distill timed alone: PPO's window in a faster spell moves the 10-seed hours
+    assert grouped_hours(2000.0) > grouped_hours(1000.0) * 1.05
+    results["algo/teacher_distill"]["ratio_to_against"] = 2.0  # every algorithm against PPO: it does not
+    assert grouped_hours(2000.0) == pytest.approx(grouped_hours(1000.0))
+
+
 def igx_outputs(network, obs: dict[str, np.ndarray]):
     from igx.agents.rollout import to_tensors
 
