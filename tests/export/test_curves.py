@@ -10,6 +10,11 @@ import pandas as pd
 from clitools import igx
 from export.runs_data import add_group
 
+
+# pandas 3 reads every float back exactly by default and deprecates the option that did it before
+EXACT_FLOATS = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+
+
 def read(path, **options) -> pd.DataFrame:
     """The table as written: ids and group hashes are text even when they happen to be all digits."""
     return pd.read_csv(path, dtype={"run_id": str, "group": str}, **options)
@@ -27,7 +32,7 @@ def test_csv_holds_every_point_and_the_configuration_keys_that_differ(homes, tmp
     target = tmp_path / "curves.csv"
     result = igx("export", "curves", str(target))
     assert result.exit_code == 0, result.output
-    table = read(target, float_precision="round_trip")
+    table = read(target, **EXACT_FLOATS)
     assert list(table.columns) == CURVE_COLUMNS + ["config.frames", "config.lr", "config.note"]
     assert len(table) == 4 * 4 + 2
     runs = {run.id: run for run in registry.list_runs(limit=None)}
@@ -72,7 +77,7 @@ def test_metrics_as_csv_and_parquet_read_back_exactly(homes, tmp_path):
     for name in ("metrics.csv", "metrics.parquet"):
         result = igx("export", "curves", str(tmp_path / name), "--metrics")
         assert result.exit_code == 0, result.output
-        table = (pd.read_csv(tmp_path / name, float_precision="round_trip") if name.endswith(".csv")
+        table = (pd.read_csv(tmp_path / name, **EXACT_FLOATS) if name.endswith(".csv")
                  else pd.read_parquet(tmp_path / name))
         assert list(table.columns) == ["run_id", "key", "frames", "value"]
         got = sorted(table.itertuples(index=False, name=None))
