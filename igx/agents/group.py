@@ -87,6 +87,7 @@ def collect_group(trainers: list[Trainer], active: list[list[StreamState]]) -> l
             envs.release()
         for mine, rollout in zip(rollouts, results):
             mine.append(rollout)
+    answer.keep_met_inputs()
     return rollouts
 
 
@@ -168,6 +169,9 @@ class GroupAnswer(GroupForward):
     # stackable networks run once per seed and distinct input of a collection; off, on every row
     # of every step (the A/B of `igx bench`, and the plain-loop tests of the collection's records)
     by_distinct_input = True
+    # a table starts with the inputs its seed met in the last update (`ActingTable.prefill`); off,
+    # empty (the A/B of that lever)
+    prefill = True
 
     def __init__(self, trainers: list[Trainer]):
         self.trainers = trainers
@@ -198,9 +202,18 @@ class GroupAnswer(GroupForward):
         if not self.by_distinct_input:
             return self.outputs(network, self.params(network), obs)
         if network not in self.tables:
-            self.tables[network] = ActingTable(self.trainers[0].networks[network], self.params(network),
-                                               self.precision)
+            table = self.tables[network] = ActingTable(self.trainers[0].networks[network], self.params(network),
+                                                       self.precision)
+            if self.prefill:
+                table.prefill([trainer.acting_inputs.get(network) for trainer in self.trainers])
         return self.tables[network].outputs(obs)
+
+    def keep_met_inputs(self) -> None:
+        """Hand each trainer the inputs its seed met in this update's collections, network by
+        network: what its next update's tables prefill (and its checkpoint keeps)."""
+        for network, table in self.tables.items():
+            for seed, trainer in enumerate(self.trainers):
+                trainer.acting_inputs[network] = table.met_inputs(seed)
 
     def one(self, seed, network, obs):
         params = {k: v[seed:seed + 1] for k, v in self.params(network).items()}

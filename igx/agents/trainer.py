@@ -85,6 +85,9 @@ class Trainer:
         self.eval_generator = make_generator(seed_words(seed, EVAL_RNG)[0])
         self.networks = self.build_networks(init_seed)
         self.streams = [self.build_stream(s) for s in self.algorithm.streams]
+        # per network: the distinct inputs its acting table met in the last update's collections,
+        # which the next update's table computes up front (igx.agents.acting.ActingTable.prefill)
+        self.acting_inputs: dict[str, dict[str, torch.Tensor] | None] = {}
         self.eval_env = environments.make_vec(
             self.settings.env, [np.random.SeedSequence([seed, EVAL_ENVS, j]) for j in range(self.settings.eval_envs)])
 
@@ -189,6 +192,7 @@ class Trainer:
             "eval_env": encode(self.eval_env.state_dict()),
             "generator": self.generator.get_state(),
             "eval_generator": self.eval_generator.get_state(),
+            "acting_inputs": self.acting_inputs,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -208,6 +212,8 @@ class Trainer:
         self.eval_env.load_state_dict(decode(state["eval_env"]))
         self.generator.set_state(state["generator"])
         self.eval_generator.set_state(state["eval_generator"])
+        # a checkpoint from before the tables prefilled has none: the next table starts empty
+        self.acting_inputs = dict(state.get("acting_inputs", {}))
 
 
 def close_env(env) -> None:

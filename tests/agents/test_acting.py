@@ -93,3 +93,39 @@ def test_a_seed_meets_its_inputs_in_its_own_table():
     assert not torch.allclose(logits[0], logits[1])  # the two seeds' networks differ
     again_logits, again_values = answer.all("policy", obs)  # all read from the tables now
     assert torch.equal(again_logits, logits) and torch.equal(again_values, values)
+
+
+def met_keys(network, rollout) -> np.ndarray:
+    """The distinct input keys of a rollout's steps, its bootstrap observation included: what the
+    collection's table was asked for."""
+    steps = {k: torch.cat([v, rollout.last_obs[k].unsqueeze(0)]) for k, v in rollout.obs.items()}
+    return np.unique(network.input_keys({k: v.reshape(-1, *v.shape[2:]).numpy() for k, v in steps.items()}))
+
+
+def test_a_table_starts_with_what_its_seed_met_in_the_last_update(monkeypatch):
+    """After a collection each trainer holds the distinct inputs its seed met (and its checkpoint
+    keeps them); the next update's table computes them in one pass up front, and afterwards the
+    network runs only on inputs the seed had not met in either collection."""
+    trainers = group_of("ppo", "late_explore", "minigrid", 3)
+    network = trainers[0].networks["policy"]
+    first = rollouts(trainers, True, monkeypatch)
+    for trainer, rollout in zip(trainers, first):
+        held = trainer.acting_inputs["policy"]
+        assert np.array_equal(network.input_keys({k: v.numpy() for k, v in held.items()}), met_keys(network, rollout))
+        restored = Trainer(trainer.config, trainer.seed)
+        restored.load_state_dict(trainer.state_dict())
+        assert all(torch.equal(restored.acting_inputs["policy"][k], v) for k, v in held.items())
+    passes = []
+    original = acting.stack_buckets
+
+    def counting(inputs):
+        passes.append([len(mine) for mine in inputs])
+        return original(inputs)
+
+    monkeypatch.setattr(acting, "stack_buckets", counting)
+    second = rollouts(trainers, True, monkeypatch)
+    prefilled, *during = passes
+    assert prefilled == [len(met_keys(network, rollout)) for rollout in first]
+    for seed, (before, after) in enumerate(zip(first, second)):
+        new = np.setdiff1d(met_keys(network, after), met_keys(network, before))
+        assert sum(counts[seed] for counts in during) == len(new)
