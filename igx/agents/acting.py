@@ -116,13 +116,15 @@ class ActingTable:
     def size(self) -> int:
         return 0 if self.values is None else len(self.values)
 
-    def met_inputs(self, seed: int) -> dict[str, torch.Tensor] | None:
-        """The distinct inputs seed `seed` met in this table's collections, in key order (None
-        where it met none): what the table of its next update prefills."""
+    def met_inputs(self) -> list[dict[str, torch.Tensor] | None]:
+        """Each seed's distinct inputs met in this table's collections, in key order (None where
+        it met none): what the table of its next update prefills."""
         if not self.met or self.values is None:
-            return None
-        keys = np.unique(np.concatenate([step[seed] for step in self.met]))
-        where = torch.tensor([self.slots[seed][key] for key in keys.tolist()], dtype=torch.int64)
-        if len(self.inputs) > 1:  # the pieces joined once for all seeds
-            self.inputs = [{key: torch.cat([piece[key] for piece in self.inputs]) for key in self.inputs[0]}]
-        return {key: value.index_select(0, where) for key, value in self.inputs[0].items()}
+            return [None] * len(self.slots or [])
+        inputs = {key: torch.cat([piece[key] for piece in self.inputs]) for key in self.inputs[0]}
+        steps = np.stack(self.met, axis=1)  # (S, steps, N)
+        met = []
+        for known, mine in zip(self.slots, steps):
+            where = torch.tensor([known[key] for key in np.unique(mine).tolist()], dtype=torch.int64)
+            met.append({key: value.index_select(0, where) for key, value in inputs.items()})
+        return met

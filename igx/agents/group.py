@@ -169,9 +169,6 @@ class GroupAnswer(GroupForward):
     # stackable networks run once per seed and distinct input of a collection; off, on every row
     # of every step (the A/B of `igx bench`, and the plain-loop tests of the collection's records)
     by_distinct_input = True
-    # a table starts with the inputs its seed met in the last update (`ActingTable.prefill`); off,
-    # empty (the A/B of that lever)
-    prefill = True
 
     def __init__(self, trainers: list[Trainer]):
         self.trainers = trainers
@@ -204,16 +201,15 @@ class GroupAnswer(GroupForward):
         if network not in self.tables:
             table = self.tables[network] = ActingTable(self.trainers[0].networks[network], self.params(network),
                                                        self.precision)
-            if self.prefill:
-                table.prefill([trainer.acting_inputs.get(network) for trainer in self.trainers])
+            table.prefill([trainer.acting_inputs.get(network) for trainer in self.trainers])
         return self.tables[network].outputs(obs)
 
     def keep_met_inputs(self) -> None:
         """Hand each trainer the inputs its seed met in this update's collections, network by
         network: what its next update's tables prefill (and its checkpoint keeps)."""
         for network, table in self.tables.items():
-            for seed, trainer in enumerate(self.trainers):
-                trainer.acting_inputs[network] = table.met_inputs(seed)
+            for trainer, met in zip(self.trainers, table.met_inputs()):
+                trainer.acting_inputs[network] = met
 
     def one(self, seed, network, obs):
         params = {k: v[seed:seed + 1] for k, v in self.params(network).items()}

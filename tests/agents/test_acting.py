@@ -71,11 +71,7 @@ def test_the_network_runs_on_each_seeds_distinct_inputs_only(monkeypatch):
     monkeypatch.setattr(acting, "stack_buckets", counting)
     [rollout_0, rollout_1, rollout_2] = rollouts(trainers, True, monkeypatch)
     network = trainers[0].networks["policy"]
-    distinct = 0
-    for rollout in (rollout_0, rollout_1, rollout_2):
-        steps = {k: torch.cat([v, rollout.last_obs[k].unsqueeze(0)]) for k, v in rollout.obs.items()}
-        keys = network.input_keys({k: v.reshape(-1, *v.shape[2:]).numpy() for k, v in steps.items()})
-        distinct += len(np.unique(keys))
+    distinct = sum(len(met_keys(network, rollout)) for rollout in (rollout_0, rollout_1, rollout_2))
     rows = 3 * (SMALL["steps_per_env"] + 1) * SMALL["num_envs"]
     assert sum(computed) == distinct < rows / 10  # each (seed, input) once, and far fewer than the rows
 
