@@ -14,6 +14,7 @@ from igx.agents.recurrent import RecurrentActorCritic
 from igx.agents.group import collect_group
 from igx.agents.group import update_group
 from igx.agents.trainer import Trainer
+from igx.cpu import bf16_units
 
 TINY = {"frames": 128, "eval_every": 64, "eval_episodes": 2, "eval_pool": 2, "num_envs": 2, "steps_per_env": 32,
         "recurrence": 8, "minibatch_size": 16, "epochs": 1}
@@ -175,7 +176,8 @@ def test_bf16_runs_the_recurrent_products_in_bf16():
         bf16.close()
 
 
-@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+# bf16 takes 20 s where it is emulated (no AMX / AVX-512 BF16 units): then it runs with -m slow
+@pytest.mark.parametrize("precision", ["fp32", pytest.param("bf16", marks=[] if bf16_units() else [pytest.mark.slow])])
 def test_elf_follower_and_explorer_take_one_pass_over_the_shared_trunk(monkeypatch, precision):
     """ViZDoom ELF's follower and explorer share the trunk, so one trunk pass serves both: the
     follower's outputs in the explorer's minibatches (its soft CE and gate) are the follower's

@@ -334,17 +334,29 @@ def test_the_trained_policies_evaluation_cost_is_booked_for_every_run():
     assert "with_eval_trained_policies" not in projection_summary(results, evaluation, 2, {})["projection_hours"]
 
 
-def test_the_slice_books_the_workers_start_and_registry_writes(bench):
-    """The real worker's costs beside the training: measured (positive), and added up by hand."""
-    from igx.bench.summary import slice_projection
+def test_the_worker_costs_are_measured_on_a_real_worker_and_registry():
+    """The costs the slice projection books, measured as the bench measures them: a real worker
+    process started and stopped, a real SQLite registry written (positive where they cost)."""
+    from igx.bench.worker_costs import measure_worker_costs
 
-    worker = bench["worker_costs"]
+    worker = measure_worker_costs(seeds=2, repeats=1)
     for key in ("worker_start_s", "group_build_s", "evaluation_write_s", "flush_write_s", "update_record_s"):
         assert positive_finite(worker[key]), key
     assert worker["checkpoint_record_s"] >= 0
+
+
+@pytest.mark.slow  # one real `igx bench --quick` for all of these: over a minute
+def test_the_benchs_slice_is_the_sum_of_what_it_books(bench):
+    assert set(bench["worker_costs"]) >= {"worker_start_s", "group_build_s", "checkpoint_record_s"}
     cut = bench["slice_projection"]
     assert cut["projected_wall_s"] == pytest.approx(sum(cut[k] for k in ("training_s", "evaluation_s", "checkpoint_s",
                                                                          "start_s", "registry_s")))
+
+
+def test_the_slice_books_the_workers_start_and_registry_writes():
+    """The slice projection added up by hand from given costs."""
+    from igx.bench.summary import slice_projection
+
     trained = {"late_explore": {"seeds": 10, "run_average_fps": {"distinct_inputs": 2**20 * 10 / 300.0},
                                 "run_average_evaluation_s": 0.02, "run_average_checkpoint_s": 0.01}}
     costs = {"worker_start_s": 1.5, "group_build_s": 0.5, "evaluation_write_s": 0.003, "flush_write_s": 0.002,

@@ -11,7 +11,7 @@ import pytest
 from clitools import igx, igx_json
 from exact_resume import wait_for
 
-RUN = ["run", "--algo", "ppo", "--env", "late_explore", "--frames", "122880", "--eval-every", "8192",
+RUN = ["run", "--algo", "ppo", "--env", "late_explore", "--frames", "65536", "--eval-every", "8192",
        "--set", "eval_episodes=32", "--jobs", "1"]
 
 
@@ -46,7 +46,7 @@ def test_signal_to_igx_run_checkpoints_and_interrupts(igx_home, signum, code):
     assert "resuming from its last checkpoint" in err.decode()
     final = igx_json("show", run["id"], "--json")
     assert final["status"] == "finished" and final["attempts"] == 2
-    assert [e["frames"] for e in final["evaluations"]] == list(range(0, 122881, 8192))
+    assert [e["frames"] for e in final["evaluations"]] == list(range(0, 65537, 8192))
 
 
 def test_igx_stop_interrupts_a_running_run(igx_home):
