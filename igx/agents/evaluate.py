@@ -6,8 +6,10 @@ examples run one env per episode (512 envs, one episode each); ViZDoom runs a po
 for 8 episodes each (128 engines in one process would not fit), which keeps both properties: every
 env contributes the same number of complete episodes. The evaluator has its own env pool (env j
 seeded from SeedSequence([seed, 1, j]); their generators continue across evaluations) and its own
-torch generator, so evaluating never perturbs training. Each step computes the policy once per
-distinct observation (`policy_logits`); actions are still drawn per env.
+torch generator, so evaluating never perturbs training. Nothing learns during an evaluation, so a
+feed-forward policy's logits on an input are the same at every step of it: `EvalLogits` computes
+them once per distinct input of the whole evaluation (docs/decisions.md "An evaluation computes
+each input's logits once"); actions are still drawn per env.
 """
 
 from __future__ import annotations
@@ -32,17 +34,54 @@ class EvalResult:
     episodes: int
 
 
-def policy_logits(network, obs: dict[str, np.ndarray], memory: torch.Tensor | None):
-    """(logits, memory after) of the rows of `obs`. A feed-forward network runs its policy head
-    only (nothing else is read) and once per distinct input: a Minigrid batch of 512 envs shows far
-    fewer distinct 3x3 views than envs. Rows get equal keys exactly where the network reads equal
-    inputs (tests/agents/test_evaluate_distinct.py), so the logits are those of a full pass."""
-    if memory is not None or getattr(network, "recurrent", False):
-        logits, _, _, memory_after = network.step(to_tensors(obs), memory)
-        return logits, memory_after
-    _, first, inverse = np.unique(network.input_keys(obs), return_index=True, return_inverse=True)
-    distinct = network.policy_logits(to_tensors({k: v[first] for k, v in obs.items()}))
-    return distinct[torch.from_numpy(inverse.reshape(-1))], None
+def recurrent_logits(network, obs: dict[str, np.ndarray], memory: torch.Tensor):
+    """(logits, memory after) of a recurrent network's step on the rows of `obs`."""
+    logits, _, _, memory_after = network.step(to_tensors(obs), memory)
+    return logits, memory_after
+
+
+class EvalLogits:
+    """A feed-forward policy's logits over one evaluation, by input key (the network's own
+    `input_keys`: equal exactly where the inputs are), computed where an input first shows.
+
+    A Minigrid evaluation of a trained policy steps 512 envs a few dozen times through a few
+    dozen to a few hundred distinct inputs: most steps show nothing new, so most steps run no
+    network at all. A new input's logits come from a pass over that step's new inputs, as the
+    per-step pass over its distinct inputs computed them before: equal to a full pass to rounding.
+    """
+
+    def __init__(self, network):
+        self.network = network
+        self.keys = np.empty(0, dtype=np.int64)  # sorted
+        self.slots = np.empty(0, dtype=np.int64)  # row of `logits` of each of `keys`
+        self.logits: torch.Tensor | None = None
+
+    def __call__(self, obs: dict[str, np.ndarray]) -> torch.Tensor:
+        keys = self.network.input_keys(obs)
+        where = self.find(keys)
+        missing = where < 0
+        if missing.any():
+            self.add(obs, keys, np.flatnonzero(missing))
+            where = self.find(keys)
+        return self.logits[torch.from_numpy(where)]
+
+    def find(self, keys: np.ndarray) -> np.ndarray:
+        """Each key's row of `logits`, -1 where the table does not hold it."""
+        at = np.searchsorted(self.keys, keys).clip(max=max(len(self.keys) - 1, 0))
+        if not len(self.keys):
+            return np.full(len(keys), -1, dtype=np.int64)
+        return np.where(self.keys[at] == keys, self.slots[at], -1)
+
+    def add(self, obs: dict[str, np.ndarray], keys: np.ndarray, rows: np.ndarray) -> None:
+        new_keys, first = np.unique(keys[rows], return_index=True)
+        picked = rows[first]
+        logits = self.network.policy_logits(to_tensors({k: v[picked] for k, v in obs.items()}))
+        start = 0 if self.logits is None else len(self.logits)
+        self.logits = logits if self.logits is None else torch.cat([self.logits, logits])
+        keys_now = np.concatenate([self.keys, new_keys])
+        order = np.argsort(keys_now, kind="stable")
+        self.keys = keys_now[order]
+        self.slots = np.concatenate([self.slots, np.arange(start, start + len(new_keys))])[order]
 
 
 @torch.no_grad()
@@ -52,28 +91,32 @@ def evaluate(network: ActorCritic, env, generator: torch.Generator, frames: int,
     episodes = n if episodes is None else episodes
     remaining = np.full(n, episodes // n, dtype=np.int64)
     obs, memory = env.reset(), network.initial_memory(n)
+    table = None if network.recurrent else EvalLogits(network)
     running_return, running_length = np.zeros(n), np.zeros(n, dtype=np.int64)
-    returns, lengths, successes = [], [], []
+    returns, lengths, successes = [], [], []  # arrays of the envs ended at each step, in env order
     while remaining.any():
         active = remaining > 0
         rows = np.flatnonzero(active)
         actions = np.zeros(n, dtype=np.int64)
-        logits, memory_after = policy_logits(network, {k: v[rows] for k, v in obs.items()},
-                                             None if memory is None else memory[rows])
+        active_obs = obs if len(rows) == n else {k: v[rows] for k, v in obs.items()}
+        if table is not None:
+            logits = table(active_obs)
+        else:
+            logits, memory[rows] = recurrent_logits(network, active_obs, memory[rows])
         actions[rows] = sample_actions(logits, generator).numpy()
         obs, reward, terminated, truncated, info = env.step(actions)
         running_return[active] += reward[active]
         running_length[active] += 1
         ended = active & (terminated | truncated)
-        for i in np.flatnonzero(ended):
-            returns.append(running_return[i])
-            lengths.append(running_length[i])
-            successes.append(bool(info["success"][i]))
+        if ended.any():
+            returns.append(running_return[ended])
+            lengths.append(running_length[ended])
+            successes.append(np.asarray(info["success"])[ended].astype(bool))
         running_return[ended], running_length[ended] = 0.0, 0
         remaining[ended] -= 1
         if memory is not None:
-            memory[rows] = memory_after
             memory[torch.from_numpy(terminated | truncated)] = 0.0
+    returns, lengths, successes = (np.concatenate(parts) for parts in (returns, lengths, successes))
     return EvalResult(
         frames=frames,
         return_mean=float(np.mean(returns)),
