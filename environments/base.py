@@ -41,6 +41,12 @@ class VecEnv(Protocol):
     ended episode succeeded (minigrid: ``done`` next to the goal door; graph: the rewarding
     terminal entered).
 
+    ``step_envs(envs, actions)`` steps only the envs at ``envs`` (int64 (M,), increasing), one
+    action each, and returns the same five values with their M rows, in their order; the other envs
+    do not move (their state and generators stay as they are). ``step(actions)`` is
+    ``step_envs(arange(N), actions)``. An evaluation steps only the envs whose episodes it still
+    waits for.
+
     ``state_dict()`` returns everything needed to continue exactly (grids, poses, counters, every
     generator's ``bit_generator.state``) as numpy arrays and plain Python values (int, float, bool,
     str, list, dict); ``load_state_dict`` restores it into an env built with the same id and N.
@@ -54,6 +60,8 @@ class VecEnv(Protocol):
     def reset(self) -> dict[str, np.ndarray]: ...
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]: ...
+
+    def step_envs(self, envs: np.ndarray, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]: ...
 
     def state_dict(self) -> dict[str, Any]: ...
 
@@ -102,6 +110,19 @@ def checked_actions(actions, num_envs: int, num_actions: int) -> np.ndarray:
     if outside.size:
         raise ValueError(f"actions must be {valid}, got {outside[0]}")
     return array.astype(np.int64)
+
+
+def checked_envs(envs, num_envs: int) -> np.ndarray:
+    """`envs` as int64 (M,): increasing env indices in 0..N-1, checked before any env moves; a
+    ValueError says what is valid."""
+    valid = f"an increasing integer array of env indices in 0..{num_envs - 1}"
+    array = np.asarray(envs)
+    if array.ndim != 1 or (array.size and array.dtype.kind not in "iu"):
+        raise ValueError(f"envs must be {valid}, got {envs!r}")
+    array = array.astype(np.int64)
+    if array.size and (array[0] < 0 or array[-1] >= num_envs or (np.diff(array) <= 0).any()):
+        raise ValueError(f"envs must be {valid}, got {array.tolist()}")
+    return array
 
 
 def checked_action(action, episode_over: bool, num_actions: int) -> int:

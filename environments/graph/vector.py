@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from environments.base import Seed, checked_actions, make_generator
+from environments.base import Seed, checked_actions, checked_envs, make_generator
 from environments.graph import dynamics
 from environments.graph.examples import MAX_STEPS, NUM_ACTIONS, START_NODE, get_example
 
@@ -36,22 +36,30 @@ class GraphVecEnv:
         self._knowledge = np.zeros(self.num_envs, dtype=np.int64)
         self._x = np.zeros(self.num_envs, dtype=np.int64)
         self._step = np.zeros(self.num_envs, dtype=np.int64)
+        self._all = np.arange(self.num_envs)
 
     def reset(self) -> dict[str, np.ndarray]:
-        self._start_episodes(np.ones(self.num_envs, dtype=bool))
-        return self._observation()
+        self._start_episodes(self._all)
+        return self._observation(self._all)
 
     def step(self, actions: np.ndarray):
-        actions = checked_actions(actions, self.num_envs, NUM_ACTIONS)
-        moved = dynamics.step(self.example, self._node, self._knowledge, self._x, actions)
-        self._node, self._knowledge = moved.node.astype(np.int64), moved.knowledge.astype(np.int64)
-        self._step += 1
+        return self._step_some(self._all, checked_actions(actions, self.num_envs, NUM_ACTIONS))
+
+    def step_envs(self, envs: np.ndarray, actions: np.ndarray):
+        """`step` for the envs `envs` only (increasing indices, (M,)); the others do not move."""
+        envs = checked_envs(envs, self.num_envs)
+        return self._step_some(envs, checked_actions(actions, len(envs), NUM_ACTIONS))
+
+    def _step_some(self, envs: np.ndarray, actions: np.ndarray):
+        moved = dynamics.step(self.example, self._node[envs], self._knowledge[envs], self._x[envs], actions)
+        self._node[envs], self._knowledge[envs] = moved.node, moved.knowledge
+        self._step[envs] += 1
         terminated = moved.terminated.copy()
-        truncated = (self._step >= self.max_steps) & ~terminated
-        final_obs = self._observation()
-        self._start_episodes(terminated | truncated)
+        truncated = (self._step[envs] >= self.max_steps) & ~terminated
+        final_obs = self._observation(envs)
+        self._start_episodes(envs[terminated | truncated])
         info = {"final_obs": final_obs, "success": moved.success.copy()}
-        return self._observation(), moved.reward.astype(np.float32), terminated, truncated, info
+        return self._observation(envs), moved.reward.astype(np.float32), terminated, truncated, info
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -73,18 +81,18 @@ class GraphVecEnv:
         for generator, generator_state in zip(self._generators, state["generators"]):
             generator.bit_generator.state = generator_state
 
-    def _start_episodes(self, which: np.ndarray) -> None:
-        """New episodes where ``which``: each env draws its X from its own generator, in env order."""
-        for i in np.flatnonzero(which):
+    def _start_episodes(self, envs: np.ndarray) -> None:
+        """New episodes for `envs` (increasing): each draws its X from its own generator, in env order."""
+        for i in envs:
             self._x[i] = dynamics.draw_hidden_x(self._generators[i])
-        self._node[which] = START_NODE
-        self._knowledge[which] = dynamics.initial_knowledge(self.example, self._x[which])
-        self._step[which] = 0
+        self._node[envs] = START_NODE
+        self._knowledge[envs] = dynamics.initial_knowledge(self.example, self._x[envs])
+        self._step[envs] = 0
 
-    def _observation(self) -> dict[str, np.ndarray]:
+    def _observation(self, envs: np.ndarray) -> dict[str, np.ndarray]:
         return {
-            "node": self._node.copy(),
-            "knowledge": self._knowledge.copy(),
-            "expert": self.example.expert_action[self._x, self._node].astype(np.int64),
-            "step": self._step.copy(),
+            "node": self._node[envs],
+            "knowledge": self._knowledge[envs],
+            "expert": self.example.expert_action[self._x[envs], self._node[envs]].astype(np.int64),
+            "step": self._step[envs],
         }

@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from environments.base import Seed, checked_actions, make_generator
+from environments.base import Seed, checked_actions, checked_envs, make_generator
 from environments.minigrid.encoding import (
     BALL, DOOR, DOOR_CLOSED, DOOR_OPEN, EMPTY, GREY, NUM_ACTIONS, WALL, goal_color_id, passable_of_encoding,
 )
@@ -85,22 +85,31 @@ class MinigridVecEnv:
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """One action per env (int64 (N,)); ended episodes restart in the same step (see the module)."""
-        actions = checked_actions(actions, self.num_envs, NUM_ACTIONS)
-        front = self.tables.front_cell[self.pose]
-        front_obj = self.cells[self._all, front, 0]
-        self._apply_grid_actions(actions, front, front_obj)
-        self._move(actions, front)
-        self.step_count += 1
+        return self._step_some(self._all, checked_actions(actions, self.num_envs, NUM_ACTIONS))
+
+    def step_envs(self, envs: np.ndarray, actions: np.ndarray):
+        """`step` for the envs `envs` only (increasing indices, (M,)), one action each; the others
+        do not move. Every array returned has their M rows, in their order."""
+        envs = checked_envs(envs, self.num_envs)
+        return self._step_some(envs, checked_actions(actions, len(envs), NUM_ACTIONS))
+
+    def _step_some(self, envs: np.ndarray, actions: np.ndarray):
+        front = self.tables.front_cell[self.pose[envs]]
+        front_obj = self.cells[envs, front, 0]
+        self._apply_grid_actions(envs, actions, front, front_obj)
+        self._move(envs, actions, front)
+        self.step_count[envs] += 1
+        steps = self.step_count[envs]
         terminated = (actions == TOGGLE) | (actions == DONE)
-        success = (actions == DONE) & self.tables.at_goal[self.goal, self.tables.cell_of_pose[self.pose]]
-        reward = np.where(success, 1.0 - 0.9 * self.step_count / self.max_steps, 0.0).astype(np.float32)
-        truncated = ~terminated & (self.step_count >= self.max_steps)
-        obs = self._observe(self._all)
+        success = (actions == DONE) & self.tables.at_goal[self.goal[envs], self.tables.cell_of_pose[self.pose[envs]]]
+        reward = np.where(success, 1.0 - 0.9 * steps / self.max_steps, 0.0).astype(np.float32)
+        truncated = ~terminated & (steps >= self.max_steps)
+        obs = self._observe(envs)
         final_obs = {key: value.copy() for key, value in obs.items()}
         ended = np.flatnonzero(terminated | truncated)
         if len(ended):
-            self._start_episodes(ended)
-            for key, value in self._observe(ended).items():
+            self._start_episodes(envs[ended])
+            for key, value in self._observe(envs[ended]).items():
                 obs[key][ended] = value
         return obs, reward, terminated, truncated, {"final_obs": final_obs, "success": success}
 
@@ -170,24 +179,28 @@ class MinigridVecEnv:
 
     # -- dynamics -------------------------------------------------------------------------------------
 
-    def _move(self, actions: np.ndarray, front: np.ndarray) -> None:
+    def _move(self, envs: np.ndarray, actions: np.ndarray, front: np.ndarray) -> None:
         """Turns always; forward only into a passable front cell (Minigrid's ``can_overlap``)."""
-        blocked = (actions == FORWARD) & ~self.passable[self._all, front]
-        moved = self.tables.next_pose[self.pose, _ACTION_COLUMN[actions]]
-        self.pose = np.where(blocked, self.pose, moved)
+        pose = self.pose[envs]
+        blocked = (actions == FORWARD) & ~self.passable[envs, front]
+        moved = self.tables.next_pose[pose, _ACTION_COLUMN[actions]]
+        self.pose[envs] = np.where(blocked, pose, moved)
 
-    def _apply_grid_actions(self, actions: np.ndarray, front: np.ndarray, front_obj: np.ndarray) -> None:
-        """Pickup, drop and toggle: the only actions that change a grid, handled env by env (rare)."""
-        picks = (actions == PICKUP) & (front_obj == BALL) & ~self.carrying
-        drops = (actions == DROP) & (front_obj == EMPTY) & self.carrying
+    def _apply_grid_actions(self, envs: np.ndarray, actions: np.ndarray, front: np.ndarray,
+                            front_obj: np.ndarray) -> None:
+        """Pickup, drop and toggle: the only actions that change a grid, handled env by env (rare);
+        row r of the arrays is env envs[r]."""
+        carrying = self.carrying[envs]
+        picks = (actions == PICKUP) & (front_obj == BALL) & ~carrying
+        drops = (actions == DROP) & (front_obj == EMPTY) & carrying
         toggles = (actions == TOGGLE) & (front_obj == DOOR)
         changed = np.flatnonzero(picks | drops | toggles)
-        for i in changed:
-            cell = front[i]
-            if picks[i]:
+        for row in changed:
+            i, cell = envs[row], front[row]
+            if picks[row]:
                 self.cells[i, cell] = _EMPTY_CELL
                 self.carrying[i] = True
-            elif drops[i]:
+            elif drops[row]:
                 self.cells[i, cell] = (BALL, _GOAL_COLOR_IDS[self.goal[i]], 0)
                 self.carrying[i] = False
             else:  # Minigrid's Door.toggle flips an unlocked door

@@ -38,7 +38,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from environments.base import Seed, make_generator
+from environments.base import Seed, checked_actions, checked_envs, make_generator
 from environments.vizdoom.episode import EpisodeStart, MonsterRoomEpisode, draw_episode_start
 from environments.vizdoom.game import DoomRoom
 from environments.vizdoom.names import NUM_ACTIONS, resolve_vizdoom_id
@@ -72,16 +72,21 @@ class VizdoomVecEnv:
         return self.current_obs()
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
-        if actions.min(initial=0) < 0 or actions.max(initial=0) >= NUM_ACTIONS:
-            raise ValueError(f"actions must be in 0..{NUM_ACTIONS - 1}")
-        n = self.num_envs
-        reward = np.zeros(n, dtype=np.float32)
-        terminated, truncated, success = (np.zeros(n, dtype=bool) for _ in range(3))
+        return self._step_some(np.arange(self.num_envs), checked_actions(actions, self.num_envs, NUM_ACTIONS))
+
+    def step_envs(self, envs: np.ndarray, actions: np.ndarray):
+        """`step` for the engines `envs` only (increasing indices, (M,)); the others do not tic."""
+        envs = checked_envs(envs, self.num_envs)
+        return self._step_some(envs, checked_actions(actions, len(envs), NUM_ACTIONS))
+
+    def _step_some(self, envs: np.ndarray, actions: np.ndarray):
+        m = len(envs)
+        reward = np.zeros(m, dtype=np.float32)
+        terminated, truncated, success = (np.zeros(m, dtype=bool) for _ in range(3))
         final: list[dict[str, Any]] = []
-        for i, episode in enumerate(self.episodes):
-            result = episode.step(int(actions[i]))
-            reward[i], terminated[i], truncated[i], success[i] = (
+        for row, i in enumerate(envs.tolist()):
+            result = self.episodes[i].step(int(actions[row]))
+            reward[row], terminated[row], truncated[row], success[row] = (
                 result.reward, result.terminated, result.truncated, result.success)
             final.append(result.obs)
             if result.terminated or result.truncated:
@@ -89,7 +94,7 @@ class VizdoomVecEnv:
             else:
                 self._obs[i] = result.obs
         info = {"final_obs": _stack(final), "success": success}
-        return self.current_obs(), reward, terminated, truncated, info
+        return _stack([self._obs[i] for i in envs.tolist()]), reward, terminated, truncated, info
 
     def state_dict(self) -> dict[str, Any]:
         """Generator states and each in-progress episode's side, engine seed and actions (module doc)."""

@@ -86,36 +86,35 @@ class EvalLogits:
 
 @torch.no_grad()
 def evaluate(network: ActorCritic, env, generator: torch.Generator, frames: int, episodes: int | None = None) -> EvalResult:
-    """`episodes` episodes on `env`'s N envs, episodes / N each (N = episodes by default)."""
+    """`episodes` episodes on `env`'s N envs, episodes / N each (N = episodes by default). Only the
+    envs whose episodes the evaluation still waits for step (`step_envs`): the others stand."""
     n = env.num_envs
     episodes = n if episodes is None else episodes
     remaining = np.full(n, episodes // n, dtype=np.int64)
-    obs, memory = env.reset(), network.initial_memory(n)
+    rows, obs, memory = np.arange(n), env.reset(), network.initial_memory(n)  # obs: the rows' own
     table = None if network.recurrent else EvalLogits(network)
     running_return, running_length = np.zeros(n), np.zeros(n, dtype=np.int64)
     returns, lengths, successes = [], [], []  # arrays of the envs ended at each step, in env order
-    while remaining.any():
-        active = remaining > 0
-        rows = np.flatnonzero(active)
-        actions = np.zeros(n, dtype=np.int64)
-        active_obs = obs if len(rows) == n else {k: v[rows] for k, v in obs.items()}
+    while len(rows):
         if table is not None:
-            logits = table(active_obs)
+            logits = table(obs)
         else:
-            logits, memory[rows] = recurrent_logits(network, active_obs, memory[rows])
-        actions[rows] = sample_actions(logits, generator).numpy()
-        obs, reward, terminated, truncated, info = env.step(actions)
-        running_return[active] += reward[active]
-        running_length[active] += 1
-        ended = active & (terminated | truncated)
+            logits, memory[rows] = recurrent_logits(network, obs, memory[rows])
+        obs, reward, terminated, truncated, info = env.step_envs(rows, sample_actions(logits, generator).numpy())
+        running_return[rows] += reward
+        running_length[rows] += 1
+        ended = terminated | truncated
         if ended.any():
-            returns.append(running_return[ended])
-            lengths.append(running_length[ended])
+            done = rows[ended]
+            returns.append(running_return[done])
+            lengths.append(running_length[done])
             successes.append(np.asarray(info["success"])[ended].astype(bool))
-        running_return[ended], running_length[ended] = 0.0, 0
-        remaining[ended] -= 1
-        if memory is not None:
-            memory[torch.from_numpy(terminated | truncated)] = 0.0
+            running_return[done], running_length[done] = 0.0, 0
+            remaining[done] -= 1
+            if memory is not None:
+                memory[done] = 0.0
+            waiting = remaining[rows] > 0
+            rows, obs = rows[waiting], {k: v[waiting] for k, v in obs.items()}
     returns, lengths, successes = (np.concatenate(parts) for parts in (returns, lengths, successes))
     return EvalResult(
         frames=frames,
