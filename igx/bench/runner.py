@@ -24,7 +24,7 @@ ENV_NS = (16, 256)
 # The group's update speed measured on policies trained this far (igx.bench.trained), on the maps
 # whose policies see the most and the fewest distinct views; --quick: a few updates, to run the path.
 TRAINED_ENVS = ("late_explore", "open")
-TRAINED_FRAMES = {True: [2**13], False: [2**18, 2**20]}
+TRAINED_FRAMES = {True: [2**13], False: [2**18, 2**19, 2**20]}
 
 
 @dataclass(frozen=True)
