@@ -115,14 +115,18 @@ def checked_actions(actions, num_envs: int, num_actions: int) -> np.ndarray:
 def checked_envs(envs, num_envs: int) -> np.ndarray:
     """`envs` as int64 (M,): increasing env indices in 0..N-1, checked before any env moves; a
     ValueError says what is valid."""
-    valid = f"an increasing integer array of env indices in 0..{num_envs - 1}"
     array = np.asarray(envs)
     if array.ndim != 1 or (array.size and array.dtype.kind not in "iu"):
-        raise ValueError(f"envs must be {valid}, got {envs!r}")
-    array = array.astype(np.int64)
-    if array.size and (array[0] < 0 or array[-1] >= num_envs or (np.diff(array) <= 0).any()):
-        raise ValueError(f"envs must be {valid}, got {array.tolist()}")
+        raise ValueError(f"envs must be {valid_envs(num_envs)}, got {envs!r}")
+    array = array.astype(np.int64, copy=False)
+    # an evaluation checks its rows at every step: two comparisons, no temporary arrays beyond them
+    if array.size and (array[0] < 0 or array[-1] >= num_envs or bool((array[1:] <= array[:-1]).any())):
+        raise ValueError(f"envs must be {valid_envs(num_envs)}, got {array.tolist()}")
     return array
+
+
+def valid_envs(num_envs: int) -> str:
+    return f"an increasing integer array of env indices in 0..{num_envs - 1}"
 
 
 def checked_action(action, episode_over: bool, num_actions: int) -> int:

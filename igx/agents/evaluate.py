@@ -67,9 +67,9 @@ class EvalLogits:
 
     def find(self, keys: np.ndarray) -> np.ndarray:
         """Each key's row of `logits`, -1 where the table does not hold it."""
-        at = np.searchsorted(self.keys, keys).clip(max=max(len(self.keys) - 1, 0))
         if not len(self.keys):
             return np.full(len(keys), -1, dtype=np.int64)
+        at = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
         return np.where(self.keys[at] == keys, self.slots[at], -1)
 
     def add(self, obs: dict[str, np.ndarray], keys: np.ndarray, rows: np.ndarray) -> None:
@@ -91,7 +91,9 @@ def evaluate(network: ActorCritic, env, generator: torch.Generator, frames: int,
     n = env.num_envs
     episodes = n if episodes is None else episodes
     remaining = np.full(n, episodes // n, dtype=np.int64)
-    rows, obs, memory = np.arange(n), env.reset(), network.initial_memory(n)  # obs: the rows' own
+    obs, memory = env.reset(), network.initial_memory(n)
+    rows = np.flatnonzero(remaining > 0)  # the envs the evaluation waits for; `obs` holds their rows
+    obs = {k: v[rows] for k, v in obs.items()}
     table = None if network.recurrent else EvalLogits(network)
     running_return, running_length = np.zeros(n), np.zeros(n, dtype=np.int64)
     returns, lengths, successes = [], [], []  # arrays of the envs ended at each step, in env order
