@@ -63,6 +63,7 @@ class VizdoomVecEnv:
         self.rooms = [DoomRoom(wad, engine_core=engine_core) for _ in seeds]
         self.episodes = [MonsterRoomEpisode(self.env_id, room) for room in self.rooms]
         self._obs: list[dict[str, Any] | None] = [None] * self.num_envs
+        self._all = np.arange(self.num_envs)
 
     # -- the VecEnv protocol --------------------------------------------------------------------------
 
@@ -72,7 +73,7 @@ class VizdoomVecEnv:
         return self.current_obs()
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        return self._step_some(np.arange(self.num_envs), checked_actions(actions, self.num_envs, NUM_ACTIONS))
+        return self._step_some(self._all, checked_actions(actions, self.num_envs, NUM_ACTIONS))
 
     def step_envs(self, envs: np.ndarray, actions: np.ndarray):
         """`step` for the engines `envs` only (increasing indices, (M,)); the others do not tic."""

@@ -110,7 +110,7 @@ def evaluate(network: ActorCritic, env, generator: torch.Generator, frames: int,
             done = rows[ended]
             returns.append(running_return[done])
             lengths.append(running_length[done])
-            successes.append(np.asarray(info["success"])[ended].astype(bool))
+            successes.append(info["success"][ended].astype(bool))
             running_return[done], running_length[done] = 0.0, 0
             remaining[done] -= 1
             if memory is not None:

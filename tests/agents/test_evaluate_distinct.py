@@ -57,6 +57,13 @@ def test_equal_keys_exactly_where_the_network_reads_equal_inputs(env_id, network
     torch.testing.assert_close(distinct, full, rtol=1e-5, atol=1e-5)
 
 
+def test_the_policy_head_alone_gives_the_logits_of_outputs():
+    net = MinigridActorCritic(7, aux_policy=True)
+    obs = {k: torch.from_numpy(v) for k, v in visited_observations("late_explore", 8, 5).items()}
+    with torch.no_grad():
+        assert torch.equal(net.policy_logits(obs), net.outputs(obs)[0])
+
+
 class CountingRows:
     """A network that counts the rows its policy head runs on."""
 

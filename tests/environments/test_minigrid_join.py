@@ -8,19 +8,11 @@ import numpy as np
 import pytest
 
 from environments.minigrid.vector import MinigridVecEnv
+from vec_steps import same_step
 
 
 def env_set(seed: int, n: int = 8) -> MinigridVecEnv:
     return MinigridVecEnv("late_explore", [np.random.SeedSequence([seed, 0, i]) for i in range(n)])
-
-
-def same_step(alone, rows, joined) -> bool:
-    obs, reward, terminated, truncated, info = alone
-    j_obs, j_reward, j_terminated, j_truncated, j_info = joined
-    return (all(np.array_equal(obs[k], j_obs[k][rows]) for k in obs)
-            and all(np.array_equal(info["final_obs"][k], j_info["final_obs"][k][rows]) for k in obs)
-            and np.array_equal(reward, j_reward[rows]) and np.array_equal(terminated, j_terminated[rows])
-            and np.array_equal(truncated, j_truncated[rows]) and np.array_equal(info["success"], j_info["success"][rows]))
 
 
 def test_joined_env_sets_step_as_each_set_alone_and_split_back_exactly():

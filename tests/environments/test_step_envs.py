@@ -7,19 +7,10 @@ import numpy as np
 import pytest
 
 import environments
+from vec_steps import same, same_step
 
 # (env id, envs in the set): every family, ViZDoom with few engines (each is a real game)
 FAMILIES = [("late_explore", 12), ("open", 12), ("example_4", 12), ("monster_room_1", 3)]
-
-
-def assert_same_step(got, expected) -> None:
-    (obs, reward, terminated, truncated, info), (obs2, reward2, terminated2, truncated2, info2) = got, expected
-    for key in obs2:
-        np.testing.assert_array_equal(obs[key], obs2[key], err_msg=key)
-        np.testing.assert_array_equal(info["final_obs"][key], info2["final_obs"][key], err_msg=key)
-    for mine, theirs in ((reward, reward2), (terminated, terminated2), (truncated, truncated2),
-                         (info["success"], info2["success"])):
-        np.testing.assert_array_equal(mine, theirs)
 
 
 @pytest.mark.parametrize("env_id, n", FAMILIES)
@@ -35,24 +26,16 @@ def test_the_given_envs_step_as_a_set_of_their_own_and_the_others_stand(env_id, 
         for _ in range(40):
             actions = rng.integers(0, whole.num_actions, size=len(stepped))
             expected = alone.step(actions)
-            assert_same_step(whole.step_envs(stepped, actions), expected)
+            assert same_step(expected, slice(None), whole.step_envs(stepped, actions))
             ended += int((expected[2] | expected[3]).sum())
         assert ended > 0  # episodes ended and restarted on the way: the restarts are checked too
         # the envs not given never moved: a full step now is their first step after the reset
         rest.reset()
         actions = rng.integers(0, whole.num_actions, size=n)
-        assert_same_step(select(whole.step(actions), standing), rest.step(actions[standing]))
+        assert same_step(rest.step(actions[standing]), standing, whole.step(actions))
     finally:
         for env in (whole, alone, rest):
             getattr(env, "close", lambda: None)()
-
-
-def select(step, rows: np.ndarray):
-    """A step's five values cut to `rows`."""
-    obs, reward, terminated, truncated, info = step
-    cut = lambda d: {k: v[rows] for k, v in d.items()}  # noqa: E731
-    return (cut(obs), reward[rows], terminated[rows], truncated[rows],
-            {"final_obs": cut(info["final_obs"]), "success": info["success"][rows]})
 
 
 @pytest.mark.parametrize("envs, actions, message", [
@@ -70,6 +53,4 @@ def test_bad_envs_or_actions_are_refused_and_nothing_moves(envs, actions, messag
     with pytest.raises(ValueError) as refused:
         env.step_envs(np.array(envs), np.array(actions))
     assert message in str(refused.value)
-    after = env.state_dict()
-    for key, value in before.items():
-        assert np.array_equal(np.asarray(value, dtype=object), np.asarray(after[key], dtype=object)), key
+    assert same(env.state_dict(), before)

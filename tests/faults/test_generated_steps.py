@@ -13,6 +13,7 @@ from hypothesis.extra import numpy as hnp
 
 import environments
 from faults.harness import generated
+from vec_steps import same
 
 pytestmark = pytest.mark.faults
 
@@ -20,17 +21,6 @@ N = 3
 FAMILIES = {"late_explore": ("igx/LateExplore-v0", 7), "example_1": ("igx/GraphExample1-v0", 3)}
 DTYPES = [np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint64, np.float32, np.float64, np.bool_,
           np.complex64]
-
-
-def same(a, b) -> bool:
-    """Deep equality of state dicts: numpy arrays, rng states, nested lists and dicts."""
-    if isinstance(a, dict):
-        return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)):
-        return isinstance(b, (list, tuple)) and len(a) == len(b) and all(map(same, a, b))
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return np.array_equal(np.asarray(a), np.asarray(b))
-    return a == b
 
 
 def arrays_of_every_dtype(shapes):
