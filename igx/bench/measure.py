@@ -60,6 +60,12 @@ def igx_worker_costs(**params) -> dict:
     return measure_worker_costs(**params)
 
 
+def arithmetic(**params) -> dict:
+    from igx.bench.arithmetic import measure_arithmetic
+
+    return measure_arithmetic(**params)
+
+
 def sb3_training(**params) -> dict:
     from igx.bench.sb3_baseline import measure_sb3_training
 
@@ -94,6 +100,7 @@ MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "igx_evaluation": igx_evaluation,
     "igx_trained_group": igx_trained_group,
     "igx_worker_costs": igx_worker_costs,
+    "arithmetic": arithmetic,
     "sb3_training": sb3_training,
     "sb3_profile": sb3_profile,
 }

@@ -135,14 +135,19 @@ def trained_section(summary: dict) -> list[str]:
         return []
     lines = ["", "PPO group on rollouts of policies trained this far (the group itself trained in this invocation, each seed its own run)",
              "  (both: minibatches and acting once per distinct input; no table: acting on every row; "
-             "neither: every row everywhere)",
+             "neither: every row everywhere; kFLOP/fr: an update's counted arithmetic a frame with both, "
+             "of peak: the share of this core's product peak the both speed does it at)",
              f"  {'map':<14} {'frames':>9} {'distinct/mb':>11} {'both fps':>9} {'no table':>9} {'neither':>9} "
-             f"{'table':>6} {'both':>6} {'eval s':>7}"]
+             f"{'table':>6} {'both':>6} {'eval s':>7} {'kFLOP/fr':>8} {'of peak':>7}"]
     for env_id, entry in trained.items():
         for p in entry["points"]:
+            counted = p.get("arithmetic")
+            arithmetic = (f" {1000 * counted['mflop_per_frame']:>8,.0f} {100 * counted['share_of_peak']:>6.1f}%"
+                          if counted else "")
             lines.append(f"  {env_id:<14} {p['frames']:>9,} {p['distinct_inputs_per_minibatch']:>7.1f}/{p['minibatch_size']:<3} "
                          f"{p['distinct_inputs_fps']:>9,.0f} {p['acting_every_row_fps']:>9,.0f} {p['every_row_fps']:>9,.0f} "
-                         f"{p['acting_table_speedup']:>5.2f}x {p['distinct_inputs_speedup']:>5.2f}x {p['evaluation_s']:>7.2f}")
+                         f"{p['acting_table_speedup']:>5.2f}x {p['distinct_inputs_speedup']:>5.2f}x {p['evaluation_s']:>7.2f}"
+                         f"{arithmetic}")
         average = entry["run_average_fps"]
         lines.append(f"  {env_id:<14} over a run: {average['distinct_inputs']:,.0f} frames/s "
                      f"({average['acting_every_row']:,.0f} without the acting table, {average['every_row']:,.0f} "
@@ -222,8 +227,27 @@ def render_vizdoom(summary: dict) -> str:
         f"in all ({each} each, cores {doom['elf_workers_cores']})",
         f"  peak RSS: {doom['peak_rss_mb']['one_worker']:.0f} MiB one worker; "
         f"{', '.join(f'{mb:.0f}' for mb in doom['peak_rss_mb']['side_by_side'])} MiB side by side",
+        *vizdoom_arithmetic_lines(doom.get("arithmetic")),
         "Versions: " + ", ".join(f"{k} {v}" for k, v in versions.items() if k not in ("platform", "cpu")),
         f"Machine: {versions['cpu']}; {versions['platform']}",
         instruction_set(summary["threads"]),
     ]
     return "\n".join(lines) + "\n"
+
+
+def vizdoom_arithmetic_lines(arithmetic: dict | None) -> list[str]:
+    """The counted arithmetic and the ceiling it puts on ELF's frames/s on this core."""
+    if not arithmetic:
+        return []
+    ops = ", ".join(f"{op} {gflop:,.0f}" for op, gflop in sorted(arithmetic["gflop_per_update_by_op"].items(),
+                                                                 key=lambda item: -item[1]))
+    lines = [f"  arithmetic (counted, igx.bench.arithmetic): {arithmetic['mflop_per_frame']:,.1f} MFLOP a frame "
+             f"(GFLOP an update: {ops})"]
+    for precision in ("fp32", "bf16"):
+        if precision in arithmetic:
+            c = arithmetic[precision]
+            lines.append(f"  {precision}: this core's product peak {c['gemm_peak_gflops']:,.1f} GFLOP/s -> at most "
+                         f"{c['ceiling_fps_learning']:,.1f} frames/s learning alone, {c['ceiling_fps_with_env']:,.1f} "
+                         f"with the engines on the same core; measured {c['measured_fps']:,.1f} "
+                         f"({c['achieved_gflops']:,.1f} GFLOP/s, {100 * c['share_of_peak']:.0f}% of the peak)")
+    return lines

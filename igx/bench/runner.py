@@ -206,6 +206,10 @@ def vizdoom_plan(options: BenchOptions) -> list[Measurement]:
     if options.bf16:
         plan.append(Measurement("vizdoom/elf_bf16", "vizdoom_training", {**elf, "precision": "bf16"},
                                 "ELF on monster_room_1, one worker, bf16"))
+    precisions = ["fp32", "bf16"] if options.bf16 else ["fp32"]
+    plan.append(Measurement("vizdoom/arithmetic", "arithmetic",
+                            {"algo": "elf", "seeds": 1, "env_id": VIZDOOM_ENV, "precisions": precisions},
+                            "ELF on monster_room_1: one update's FLOPs (counted) and this core's product peak"))
     return plan
 
 

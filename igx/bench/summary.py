@@ -143,7 +143,8 @@ def trained_summary(results: dict[str, dict]) -> dict:
                    "distinct_inputs_speedup": finite_ratio(p["distinct_inputs"]["median"], p["every_row"]["median"]),
                    "acting_table_speedup": finite_ratio(p["distinct_inputs"]["median"], p["acting_every_row"]["median"]),
                    "evaluation_s": min(p["evaluation_s"]), "evaluation_episode_length": p["evaluation_episode_length"],
-                   "checkpoint_s": min(p["checkpoint_s"])}
+                   "checkpoint_s": min(p["checkpoint_s"]),
+                   **point_arithmetic(p, result.get("gemm_peak_gflops"))}
                   for p in result["points"]]
         summary[result["env_id"]] = {
             "seeds": result["seeds"], "points": points, "training_group_s": result["training_group_s"],
@@ -152,6 +153,34 @@ def trained_summary(results: dict[str, dict]) -> dict:
             "run_average_checkpoint_s": checkpoint_cost(result["points"], frames),
         }
     return summary
+
+
+def point_arithmetic(point: dict, peak_gflops: float | None) -> dict:
+    """A trained point's counted arithmetic against this core's product peak (`igx.bench.arithmetic`)."""
+    if "arithmetic" not in point or not peak_gflops:
+        return {}
+    from igx.bench.arithmetic import ceiling
+
+    return {"arithmetic": ceiling(point["arithmetic"]["mflop_per_frame"], peak_gflops, point["distinct_inputs"]["median"])}
+
+
+def vizdoom_arithmetic(results: dict[str, dict]) -> dict:
+    """ELF's counted arithmetic a frame against this core's product peak, per precision measured:
+    the most frames/s the arithmetic allows, learning alone and with the engines' stepping on the
+    same core, beside the measured speed."""
+    from igx.bench.arithmetic import ceiling
+
+    counted = results.get("vizdoom/arithmetic")
+    if counted is None:
+        return {}
+    env_steps = results["vizdoom/env_steps"]["steps_per_s_per_core"]
+    measured = {"fp32": results["vizdoom/elf"], "bf16": results.get("vizdoom/elf_bf16")}
+    return {"arithmetic": {
+        "mflop_per_frame": counted["mflop_per_frame"],
+        "gflop_per_update_by_op": {op: flops / 1e9 for op, flops in counted["by_op"].items()},
+        **{precision: ceiling(counted["mflop_per_frame"], peak, fps(measured[precision]), env_steps)
+           for precision, peak in counted["gemm_peak_gflops"].items() if measured.get(precision) is not None},
+    }}
 
 
 def slice_projection(trained: dict, worker: dict | None = None) -> dict:
@@ -298,6 +327,7 @@ def vizdoom_summary(results: dict[str, dict], options: BenchOptions) -> dict:
         "hours_per_run_one_worker": one_run_hours(one),
         "peak_rss_mb": {"one_worker": one["process"]["peak_rss_mb"],
                         "side_by_side": [w["process"]["peak_rss_mb"] for w in side_by_side["workers"]]},
+        **vizdoom_arithmetic(results),
     }, "versions": versions(), "threads": threads(options, {k: v for k, v in results.items() if "process" in v}),
         "options": options_json(options)}
 

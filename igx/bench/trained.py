@@ -8,8 +8,9 @@ of the map. Here a group of `seeds` seeds of `algo` trains from scratch to each 
 each point a copy of the group (each seed's trained networks and Adam state, its own fresh
 environments and generators) is timed, with both distinct-input levers (minibatches and the
 collection's acting table), with the minibatches' only, and with neither: each lever's A/B on the
-same policies, beside the distinct inputs a minibatch holds and the cost of one evaluation of a
-trained policy. The seeds are different runs, as in a grid: ten copies of one trained seed
+same policies, beside the distinct inputs a minibatch holds, the arithmetic of one update
+(`igx.bench.arithmetic`: FLOPs a frame, against this core's product peak) and the cost of one
+evaluation of a trained policy. The seeds are different runs, as in a grid: ten copies of one trained seed
 measured 9-28% faster than ten seeds trained apart (their distinct counts fall into more
 buckets). `run_average` turns the points into the frames/s a run sees on average (the
 projection's).
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import torch
 
+from igx.bench.arithmetic import count_update, gemm_peak_gflops
 from igx.bench.timing import timed_calls, timed_windows
 from igx.bench.training import build_trainers, lockstep_update
 
@@ -79,6 +81,7 @@ def measure_point(trained: list, algo: str, env_id: str, seconds: float, repeats
             point[mode] = timed_windows(lambda: lockstep_update(group), seconds, repeats)
     finally:
         StackedLearner.by_distinct_input = GroupAnswer.by_distinct_input = True
+    point["arithmetic"] = count_update(lambda: lockstep_update(group))  # both levers on, as a worker trains
     point["evaluation_s"] = timed_calls(trained[0].evaluate, 1)
     point["evaluation_episode_length"] = trained[0].evaluate().episode_length_mean
     point["checkpoint_s"] = checkpoint_seconds(trained[0])
@@ -110,7 +113,7 @@ def measure_trained_group(algo: str, env_id: str, seeds: int, frames_points: lis
         training_s += time.perf_counter() - start
         points.append(measure_point(trained, algo, env_id, seconds, repeats, precision))
     return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "points": points,
-            "training_group_s": training_s}
+            "training_group_s": training_s, "gemm_peak_gflops": gemm_peak_gflops()}
 
 
 def run_average(points: list[dict], frames: int, mode: str = "distinct_inputs") -> float:

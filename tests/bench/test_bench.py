@@ -282,6 +282,33 @@ def test_vizdoom_bench_reports_env_and_elf_figures():
     assert len(doom["elf_workers_fps_each"]) == doom["elf_workers"] >= 1
     assert all(positive_finite(f) for f in doom["elf_workers_fps_each"])
     assert doom["elf_workers_fps_total"] == pytest.approx(sum(doom["elf_workers_fps_each"]))
+    arithmetic = doom["arithmetic"]
+    assert positive_finite(arithmetic["mflop_per_frame"]) and {"convolution", "convolution_backward"} <= set(
+        arithmetic["gflop_per_update_by_op"])
+    fp32 = arithmetic["fp32"]
+    assert fp32["measured_fps"] == doom["elf_one_worker_fps"]
+    assert fp32["ceiling_fps_with_env"] < min(fp32["ceiling_fps_learning"], doom["env_steps_per_s_per_core"])
+
+
+def test_the_vizdoom_summary_puts_the_counted_arithmetic_beside_the_measured_speed():
+    from igx.bench.report import vizdoom_arithmetic_lines
+    from igx.bench.summary import vizdoom_arithmetic
+
+    results = {"vizdoom/env_steps": {"steps_per_s_per_core": 600.0},
+               "vizdoom/elf": {"fps": {"median": 100.0}},
+               "vizdoom/arithmetic": {"mflop_per_frame": 250.0, "by_op": {"convolution": 4 * 10**11, "mm": 10**11},
+                                      "gemm_peak_gflops": {"fp32": 75.0}}}
+    arithmetic = vizdoom_arithmetic(results)["arithmetic"]
+    # 75 GFLOP/s over 250 MFLOP a frame: 300 frames/s learning alone; with 600 engine steps/s: 200
+    assert arithmetic["fp32"]["ceiling_fps_learning"] == pytest.approx(300.0)
+    assert arithmetic["fp32"]["ceiling_fps_with_env"] == pytest.approx(200.0)
+    assert arithmetic["fp32"]["achieved_gflops"] == pytest.approx(25.0)
+    assert arithmetic["gflop_per_update_by_op"] == {"convolution": 400.0, "mm": 100.0}
+    assert "bf16" not in arithmetic  # no bf16 measured: no bf16 ceiling
+    lines = vizdoom_arithmetic_lines(arithmetic)
+    assert "250.0 MFLOP a frame" in lines[0] and "convolution 400, mm 100" in lines[0]
+    assert "at most 300.0 frames/s learning alone, 200.0 with the engines" in lines[1]
+    assert vizdoom_arithmetic({k: v for k, v in results.items() if k != "vizdoom/arithmetic"}) == {}
 
 
 def test_a_runs_average_speed_integrates_seconds_per_frame_between_the_points():
@@ -314,7 +341,8 @@ def test_the_trained_group_is_measured_at_each_point_with_and_without_each_disti
         assert all(positive_finite(p[mode]["median"]) for mode in ("distinct_inputs", "acting_every_row", "every_row"))
         assert 1 <= p["distinct_inputs_per_minibatch"] < p["minibatch_size"]  # a rollout repeats its views
         assert positive_finite(min(p["evaluation_s"])) and positive_finite(min(p["checkpoint_s"]))
-    assert result["training_group_s"] > 0
+        assert p["arithmetic"]["frames"] == 2 * 2048 and positive_finite(p["arithmetic"]["mflop_per_frame"])
+    assert result["training_group_s"] > 0 and positive_finite(result["gemm_peak_gflops"])
 
 
 def test_the_trained_policies_evaluation_cost_is_booked_for_every_run():
