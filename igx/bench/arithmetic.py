@@ -38,7 +38,8 @@ def custom_formulas() -> dict:
     """The products torch's flop counter does not know, where this torch has them."""
     mkldnn = getattr(torch.ops, "mkldnn", None)
     op = getattr(mkldnn, "_linear_pointwise", None) if mkldnn is not None else None
-    return {op.default: packed_product_flops} if op is not None else {}
+    # keyed by the operator (its overload packet): the counter looks a dispatched op up by that
+    return {op: packed_product_flops} if op is not None else {}
 
 
 def count_update(step) -> dict:

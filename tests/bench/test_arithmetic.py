@@ -48,13 +48,30 @@ def test_onednns_packed_product_is_booked_by_its_shapes():
     assert custom_formulas()
     weight, rows = torch.randn(8, 6), torch.randn(2, 6)
     packed = torch.ops.mkldnn._reorder_linear_weight(weight, 2)
+    out = []
+    counted = count_update(lambda: out.append(_packed_product(rows, packed)) or 1)
+    torch.testing.assert_close(out[0], rows.mm(weight.t()))  # outside the count: only the packed product is in it
+    assert counted["flops"] == 2 * 2 * 6 * 8 and set(counted["by_op"]) == {"_linear_pointwise"}
 
-    def step():
-        out = _packed_product(rows, packed)
-        torch.testing.assert_close(out, rows.mm(weight.t()))
-        return 1
 
-    assert count_update(step)["flops"] == 2 * 2 * 6 * 8
+def test_the_sequence_lstm_books_the_same_products_packed_or_not():
+    """The recurrent product packed by oneDNN is booked as the plain product it replaces: an LSTM
+    over 4 steps of 3 sequences does the same arithmetic either way."""
+    from igx.agents.sequence_lstm import lstm_sequence, packed_products_available
+
+    # asked as the LSTM asks (by dtype), so that its cached probe does not run inside the count
+    if not packed_products_available(torch.float32):
+        pytest.skip("this torch has no oneDNN packed product")
+    cell = torch.nn.LSTMCell(8, 8)
+    encoded = torch.randn(4, 3, 8, requires_grad=True)
+
+    def step(packed):
+        features, _ = lstm_sequence(cell, encoded, torch.zeros(3, 16), torch.ones(4, 3, 1), packed=packed)
+        features.sum().backward()
+        return 12
+
+    packed, plain = count_update(lambda: step(True)), count_update(lambda: step(False))
+    assert packed["flops"] == plain["flops"] > 0 and "_linear_pointwise" in packed["by_op"]
 
 
 def test_a_real_update_books_exactly_the_products_it_computes():
