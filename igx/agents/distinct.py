@@ -38,7 +38,10 @@ def bucket_size(count: int) -> int:
 class DistinctInputs:
     """Each seed's samples labelled by distinct input: `labels[s * samples + row]` is
     `s * samples + k` for the seed's k-th distinct input (in the order of the network's keys), and
-    `firsts[label]` the flat index of that input's first sample."""
+    `firsts[label]` the flat index of that input's first sample. Kept as numpy arrays: a minibatch's
+    bookkeeping is a few dozen operations on arrays of a few thousand, which numpy runs several
+    times faster than torch's per-call dispatch (docs/decisions.md "A minibatch is computed once per
+    distinct input")."""
 
     def __init__(self, network, obs: dict[str, torch.Tensor]):
         seeds, samples = next(iter(obs.values())).shape[:2]
@@ -50,30 +53,38 @@ class DistinctInputs:
             labels.append(inverse.reshape(-1) + base)
             firsts[base:base + len(first)] = first + base
         self.seeds, self.samples = seeds, samples
-        self.labels = torch.from_numpy(np.concatenate(labels))
-        self.firsts = torch.from_numpy(firsts)
+        self.labels = np.concatenate(labels)
+        self.firsts = firsts
 
     def of(self, rows: torch.Tensor) -> "DistinctRows":
         """The minibatch `rows` (flat indices s * samples + row, seed-major, B per seed) as
         buckets of seeds and their distinct inputs."""
-        distinct, inverse = torch.unique(self.labels[rows], sorted=True, return_inverse=True)
-        owner = torch.div(distinct, self.samples, rounding_mode="floor")
-        counts = torch.bincount(owner, minlength=self.seeds)
-        first_of_seed = torch.cumsum(counts, 0) - counts  # index in `distinct` of each seed's first
-        rank = torch.arange(len(distinct)) - first_of_seed[owner]
-        inputs = self.firsts[distinct]  # flat sample indices, seed-major
-        buckets, place = stack_buckets([inputs[start:start + count]
-                                        for start, count in zip(first_of_seed.tolist(), counts.tolist())],
-                                       extra_stacks=1)
+        distinct, inverse = np.unique(self.labels[rows.numpy()], return_inverse=True)
+        owner = distinct // self.samples
+        counts = np.bincount(owner, minlength=self.seeds)
+        first_of_seed = np.cumsum(counts) - counts  # index in `distinct` of each seed's first
+        rank = np.arange(len(distinct)) - first_of_seed[owner]
+        # flat sample indices, seed-major: each seed's distinct inputs in `counts` consecutive runs
+        buckets, place = stacks_of(self.firsts[distinct], counts, extra_stacks=1)
         # each row's place in the buckets' outputs laid end to end
-        gather = (place[owner] + rank)[inverse]
-        return DistinctRows(buckets, self.seeds, gather, int(counts.sum()))
+        gather = (place[owner] + rank)[inverse.reshape(-1)]
+        return DistinctRows(buckets, self.seeds, torch.from_numpy(gather), int(counts.sum()))
 
 
-def stack_buckets(inputs: list[torch.Tensor], extra_stacks: int = 0) -> tuple[list["Bucket"], torch.Tensor]:
-    """Each seed's distinct inputs (flat sample indices; none: the seed runs nothing) padded to
-    its `bucket_size` with its own first input, as stacks of seeds of one size (Buckets); and each
-    seed's place, the index of its first output in the buckets' outputs laid end to end.
+def stack_buckets(inputs: list, extra_stacks: int = 0) -> tuple[list["Bucket"], torch.Tensor]:
+    """Each seed's distinct inputs (flat sample indices, a tensor or an array each; none: the seed
+    runs nothing) padded to its `bucket_size` with its own first input, as stacks of seeds of one
+    size (Buckets); and each seed's place, the index of its first output in the buckets' outputs
+    laid end to end. `stacks_of` with the seeds' inputs as one array."""
+    arrays = [np.asarray(mine, dtype=np.int64).reshape(-1) for mine in inputs]
+    flat = np.concatenate(arrays) if arrays else np.zeros(0, dtype=np.int64)
+    buckets, place = stacks_of(flat, np.array([len(mine) for mine in arrays], dtype=np.int64), extra_stacks)
+    return buckets, torch.from_numpy(place)
+
+
+def stacks_of(flat: np.ndarray, counts: np.ndarray, extra_stacks: int = 0) -> tuple[list["Bucket"], np.ndarray]:
+    """`stack_buckets` of seeds whose distinct inputs lie in `flat` one seed after another,
+    `counts[s]` of seed s's; `place` as an array.
 
     Two ways to stack, the same arithmetic (a seed's rounding does not depend on its stack): all
     seeds of one size as one stack, whose parameters are gathered out of the group's stack; or one
@@ -82,16 +93,22 @@ def stack_buckets(inputs: list[torch.Tensor], extra_stacks: int = 0) -> tuple[li
     sizes: a minibatch step (1) gathers with gradient, a gather whose backward (a zero tensor and
     an index_add per parameter) costs more than one more small pass; acting (0) gathers without.
     """
-    sizes = {seed: bucket_size(len(mine)) for seed, mine in enumerate(inputs) if len(mine)}
+    counts_list = counts.tolist()
+    sizes = {seed: bucket_size(count) for seed, count in enumerate(counts_list) if count}
     by_size = [[seed for seed, own in sizes.items() if own == size] for size in sorted(set(sizes.values()))]
     runs = seed_runs(sizes)
     stacks = runs if len(runs) <= len(by_size) + extra_stacks else by_size
-    buckets, place, start = [], torch.zeros(len(inputs), dtype=torch.int64), 0
+    starts = np.cumsum(counts) - counts
+    buckets, place, start = [], np.zeros(len(counts_list), dtype=np.int64), 0
     for seeds in stacks:
         size = sizes[seeds[0]]
-        padded = [torch.cat([inputs[s], inputs[s][:1].expand(size - len(inputs[s]))]) for s in seeds]
-        buckets.append(Bucket(torch.tensor(seeds), torch.cat(padded), size))
-        place[seeds] = start + torch.arange(len(seeds)) * size
+        mine = np.array(seeds, dtype=np.int64)
+        column = np.arange(size)
+        # row j of seed s: its j-th input, past its count its first (the padding repeats it)
+        picked = starts[mine, None] + np.where(column < counts[mine, None], column, 0)
+        buckets.append(Bucket(torch.from_numpy(mine), torch.from_numpy(flat[picked].reshape(-1)), size,
+                              tuple(seeds)))
+        place[mine] = start + np.arange(len(seeds)) * size
         start += len(seeds) * size
     return buckets, place
 
@@ -143,8 +160,8 @@ def run_pieces(buckets: list["Bucket"], seeds: int) -> tuple[list[int], list[int
     are the buckets'. None otherwise."""
     sizes, used, at = [], [], 0
     for bucket in buckets:
-        first, count = int(bucket.seeds[0]), len(bucket.seeds)
-        if first < at or not torch.equal(bucket.seeds, torch.arange(first, first + count)):
+        first, count = bucket.seed_ids[0], len(bucket.seed_ids)
+        if first < at or bucket.seed_ids != tuple(range(first, first + count)):
             return None
         if first > at:
             sizes.append(first - at)
@@ -161,6 +178,7 @@ class Bucket:
     seeds: torch.Tensor  # (n,) the seeds of the stack
     inputs: torch.Tensor  # (n * size,) flat sample indices: each seed's distinct inputs, padded
     size: int
+    seed_ids: tuple[int, ...]  # the seeds again, as Python ints (`run_pieces` reads them)
 
 
 @dataclass(frozen=True)

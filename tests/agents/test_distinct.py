@@ -8,6 +8,7 @@ not depend on its group is tests/agents/test_together.py's (bit for bit).
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -142,7 +143,7 @@ def test_runs_and_gathered_stacks_give_every_seed_the_same_bits(precision):
     gather) and as stacks of one size (gathered) every output and every gradient is bit-equal."""
     trainers, column, network, obs, inputs = group_inputs(seeds=4)
     samples = column[0].rollout.num_samples
-    firsts = [torch.unique(inputs.labels[s * samples:(s + 1) * samples]) for s in range(4)]
+    firsts = [np.unique(inputs.labels[s * samples:(s + 1) * samples]) for s in range(4)]
     counts = [6, 6, 12, 6]  # distinct inputs each (buckets 8, 8, 16, 8)
     assert all(len(mine) >= count for mine, count in zip(firsts, counts))
     chosen = [inputs.firsts[mine[:count]] for mine, count in zip(firsts, counts)]
