@@ -74,7 +74,7 @@ def bench_command(
     seconds: Optional[float] = typer.Option(None, "--seconds", help="Length of one timed window in seconds (default 2; --quick 0.5)."),
     burn_in: Optional[int] = typer.Option(None, "--burn-in", help="Untimed training updates before timing (default 32, where Adam's state has reached its steady, slower regime; --quick 0)."),
     core: Optional[int] = typer.Option(None, "--core", help="Core every measuring process is pinned to (default: the last usable one)."),
-    vizdoom: bool = typer.Option(False, "--vizdoom", help="ViZDoom only: env steps/s per core and ELF training frames/s on monster_room_1: one worker, each of its levers undone in turn, bf16 (per --precision), one worker per core side by side (several minutes: one ELF update is 4,096 recurrent frames)."),
+    vizdoom: bool = typer.Option(False, "--vizdoom", help="ViZDoom only: env steps/s per core and ELF training frames/s on monster_room_1: one worker, each of its levers undone in turn, bf16 (per --precision), one worker per core side by side, and the arithmetic of an update against this core's product peak, the ceiling it puts on frames/s (several minutes: one ELF update is 4,096 recurrent frames)."),
     precision: BenchPrecision = typer.Option(
         BenchPrecision.auto, "--precision",
         help="auto: fp32, and bf16 too where the CPU has bf16 matrix units (AMX, AVX-512 BF16); fp32: fp32 only; "
@@ -86,7 +86,8 @@ def bench_command(
              "no bf16). The report names the kernels each measurement ran."),
 ) -> None:
     """Env steps/s and training frames/s of igx against SB3 PPO, time shares, memory, Figure-2 hours
-    (--vizdoom: ViZDoom's env steps/s per core and ELF's training frames/s, one and two workers)."""
+    (--vizdoom: ViZDoom's env steps/s per core and ELF's training frames/s, one and two workers,
+    with the most frames/s the arithmetic of an update allows on this core)."""
     check_arguments(precision, isa, repeats, seconds, burn_in, core)
     from igx.bench.report import render
     from igx.bench.runner import make_options, run_all
