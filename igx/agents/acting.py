@@ -32,6 +32,9 @@ from igx.agents import stacked
 from igx.agents.distinct import bucket_outputs, stack_buckets
 
 
+NONE_NEW = torch.zeros(0, dtype=torch.int64)  # a seed's new inputs at a step that shows it none (read only)
+
+
 class ActingTable:
     """One network's acting outputs over one collection: (logits, values) per seed and input key,
     in fp32, computed where a seed meets an input for the first time."""
@@ -82,18 +85,21 @@ class ActingTable:
         """Each row's table row, new inputs given the next rows in seed order; and each seed's
         new inputs as flat row indices s * N + row (the first row showing each)."""
         seeds, rows = keys.shape
-        slots, fresh, next_slot = np.empty((seeds, rows), dtype=np.int64), [], self.size()
+        found, fresh, next_slot = [], [], self.size()
         for seed, (known, mine) in enumerate(zip(self.slots, keys.tolist())):
-            new = []
-            for row, key in enumerate(mine):
-                slot = known.get(key)
-                if slot is None:
-                    slot = known[key] = next_slot
-                    next_slot += 1
-                    new.append(seed * rows + row)
-                slots[seed, row] = slot
-            fresh.append(torch.tensor(new, dtype=torch.int64))
-        return slots, fresh
+            mine_found, new = [known.get(key) for key in mine], []  # most steps meet nothing new
+            if None in mine_found:
+                for row, key in enumerate(mine):
+                    if mine_found[row] is None:
+                        slot = known.get(key)  # a row before this one may have met the key just now
+                        if slot is None:
+                            slot = known[key] = next_slot
+                            next_slot += 1
+                            new.append(seed * rows + row)
+                        mine_found[row] = slot
+            found.append(mine_found)
+            fresh.append(torch.tensor(new, dtype=torch.int64) if new else NONE_NEW)
+        return np.array(found, dtype=np.int64).reshape(seeds, rows), fresh
 
     def add(self, obs: dict[str, torch.Tensor], fresh: list[torch.Tensor]) -> None:
         """Compute the seeds' new inputs in their buckets and append them to the table in seed
