@@ -88,15 +88,13 @@ class ActingTable:
         found, fresh, next_slot = [], [], self.size()
         for seed, (known, mine) in enumerate(zip(self.slots, keys.tolist())):
             mine_found, new = [known.get(key) for key in mine], []  # most steps meet nothing new
-            if None in mine_found:
-                for row, key in enumerate(mine):
-                    if mine_found[row] is None:
-                        slot = known.get(key)  # a row before this one may have met the key just now
-                        if slot is None:
-                            slot = known[key] = next_slot
-                            next_slot += 1
-                            new.append(seed * rows + row)
-                        mine_found[row] = slot
+            for row in [row for row, slot in enumerate(mine_found) if slot is None]:
+                slot = known.get(mine[row])  # a row before this one may have met the key just now
+                if slot is None:
+                    slot = known[mine[row]] = next_slot
+                    next_slot += 1
+                    new.append(seed * rows + row)
+                mine_found[row] = slot
             found.append(mine_found)
             fresh.append(torch.tensor(new, dtype=torch.int64) if new else NONE_NEW)
         return np.array(found, dtype=np.int64).reshape(seeds, rows), fresh

@@ -67,7 +67,7 @@ class DistinctInputs:
         # flat sample indices, seed-major: each seed's distinct inputs in `counts` consecutive runs
         buckets, place = stacks_of(self.firsts[distinct], counts, extra_stacks=1)
         # each row's place in the buckets' outputs laid end to end
-        gather = (place[owner] + rank)[inverse.reshape(-1)]
+        gather = (place[owner] + rank)[inverse]
         return DistinctRows(buckets, self.seeds, torch.from_numpy(gather), int(counts.sum()))
 
 
@@ -106,8 +106,7 @@ def stacks_of(flat: np.ndarray, counts: np.ndarray, extra_stacks: int = 0) -> tu
         column = np.arange(size)
         # row j of seed s: its j-th input, past its count its first (the padding repeats it)
         picked = starts[mine, None] + np.where(column < counts[mine, None], column, 0)
-        buckets.append(Bucket(torch.from_numpy(mine), torch.from_numpy(flat[picked].reshape(-1)), size,
-                              tuple(seeds)))
+        buckets.append(Bucket(tuple(seeds), torch.from_numpy(flat[picked].reshape(-1)), size))
         place[mine] = start + np.arange(len(seeds)) * size
         start += len(seeds) * size
     return buckets, place
@@ -130,7 +129,7 @@ def bucket_outputs(network, params: stacked.Params, obs: dict[str, torch.Tensor]
     values (n, size), aux logits or None) a bucket. `params` and `obs` hold all `seeds` seeds."""
     pieces = []
     for bucket, mine in zip(buckets, bucket_parameters(params, buckets, seeds)):
-        picked = {k: flat_rows(v, bucket.inputs).reshape(len(bucket.seeds), bucket.size, *v.shape[2:])
+        picked = {k: flat_rows(v, bucket.inputs).reshape(len(bucket.seed_ids), bucket.size, *v.shape[2:])
                   for k, v in obs.items()}
         pieces.append(network.stacked_outputs(mine, picked))
     return pieces
@@ -147,9 +146,9 @@ def bucket_parameters(params: stacked.Params, buckets: list["Bucket"], seeds: in
         sizes, used = pieces
         split = {k: v.split(sizes) if len(sizes) > 1 else (v,) for k, v in params.items()}
         return [{k: parts[i] for k, parts in split.items()} for i in used]
-    order = torch.cat([bucket.seeds for bucket in buckets])
+    order = torch.tensor([seed for bucket in buckets for seed in bucket.seed_ids], dtype=torch.int64)
     gathered = {k: v.index_select(0, order) for k, v in params.items()}
-    sizes = [len(bucket.seeds) for bucket in buckets]
+    sizes = [len(bucket.seed_ids) for bucket in buckets]
     split = {k: v.split(sizes) for k, v in gathered.items()}
     return [{k: parts[i] for k, parts in split.items()} for i in range(len(buckets))]
 
@@ -175,10 +174,14 @@ def run_pieces(buckets: list["Bucket"], seeds: int) -> tuple[list[int], list[int
 
 @dataclass(frozen=True)
 class Bucket:
-    seeds: torch.Tensor  # (n,) the seeds of the stack
+    seed_ids: tuple[int, ...]  # the seeds of the stack, in order
     inputs: torch.Tensor  # (n * size,) flat sample indices: each seed's distinct inputs, padded
     size: int
-    seed_ids: tuple[int, ...]  # the seeds again, as Python ints (`run_pieces` reads them)
+
+    @property
+    def seeds(self) -> torch.Tensor:
+        """The seeds as a tensor (n,)."""
+        return torch.tensor(self.seed_ids, dtype=torch.int64)
 
 
 @dataclass(frozen=True)

@@ -17,21 +17,18 @@ algorithm or network) or faster units (bf16 on a CPU with AMX).
 
 from __future__ import annotations
 
-import time
+import math
 
 import torch
 
 PEAK_SIZE = 512  # square products of this side: past the sizes where MKL's rate still climbs
-PEAK_REPEATS = 20
+PEAK_REPEATS = 60
 DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16}
 
 
 def packed_product_flops(x_shape, *args, out_shape=None, **kwargs) -> int:
     """oneDNN's `_linear_pointwise` (x (..., in) @ packed weight): 2 x rows x in x out."""
-    rows_times_in = 1
-    for size in x_shape:
-        rows_times_in *= size
-    return 2 * rows_times_in * out_shape[-1]
+    return 2 * math.prod(x_shape) * out_shape[-1]
 
 
 def custom_formulas() -> dict:
@@ -55,18 +52,14 @@ def count_update(step) -> dict:
 
 
 def gemm_peak_gflops(dtype: torch.dtype = torch.float32, size: int = PEAK_SIZE, repeats: int = PEAK_REPEATS) -> float:
-    """This core's best rate of (size x size) @ (size x size) products, GFLOP/s (best of 3 runs)."""
+    """This core's best rate of (size x size) @ (size x size) products, GFLOP/s (its fastest of
+    `repeats` calls, after the warm-up call that pays for packing buffers and lazy set-up)."""
+    from igx.bench.timing import timed_calls
+
     a = torch.randn(size, size).to(dtype)
     b = torch.randn(size, size).to(dtype)
     out = torch.empty(size, size, dtype=dtype)
-    torch.mm(a, b, out=out)  # the first call pays for packing buffers and lazy set-up
-    best = float("inf")
-    for _ in range(3):
-        start = time.perf_counter()
-        for _ in range(repeats):
-            torch.mm(a, b, out=out)
-        best = min(best, (time.perf_counter() - start) / repeats)
-    return 2 * size ** 3 / best / 1e9
+    return 2 * size ** 3 / min(timed_calls(lambda: torch.mm(a, b, out=out), repeats)) / 1e9
 
 
 def measure_arithmetic(algo: str, seeds: int, env_id: str, precisions: tuple[str, ...] = ("fp32",)) -> dict:
