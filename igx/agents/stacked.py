@@ -174,15 +174,18 @@ class StackedAdam:
         self.transposed = linear_weights(networks[0])
         group = optimizers[0].param_groups[0]
         settings = {"lr": group["lr"], "betas": group["betas"], "eps": group["eps"]}
+        unsupported = {key: group[key] for key in ("weight_decay", "amsgrad", "maximize") if group[key]}
+        if unsupported:  # the direct fused step below takes Adam's defaults for these
+            raise ValueError(f"StackedAdam steps Adam with its default options only, not {unsupported}")
         # The fused kernel finishes a tensor's last partial vector with scalar code that rounds
         # differently, so it only takes tensors whose per-seed size is a whole number of vectors
         # (16 floats): then no seed's elements move between vector and scalar code with the stack
         # size. The few small rest (head biases) take Adam's plain elementwise form.
         fused = {n: p for n, p in params.items() if p[0].numel() % FUSED_ALIGNMENT == 0}
         plain = {n: p for n, p in params.items() if n not in fused}
-        self.parts = [torch.optim.Adam(list(fused.values()), fused=True, **settings)] if fused else []
-        self.parts += [torch.optim.Adam(list(plain.values()), foreach=False, **settings)] if plain else []
-        owner = {n: self.parts[0 if n in fused else -1] for n in params}
+        self.fused_names = list(fused)
+        self.settings = settings
+        self.plain = torch.optim.Adam(list(plain.values()), foreach=False, **settings) if plain else None
         named = [dict(net.named_parameters()) for net in networks]
         # per parameter name: each seed's own Adam state, and the stacked one the step updates
         self.members = {name: [self.member_state(opt, own[name]) for opt, own in zip(optimizers, named)]
@@ -193,11 +196,13 @@ class StackedAdam:
             steps = {float(state["step"]) for state in states}
             if len(steps) != 1:
                 raise RuntimeError(f"seeds of one group at different Adam steps for {name}: {sorted(steps)}")
-            self.states[name] = owner[name].state[stacked] = {
+            self.states[name] = {
                 "step": torch.tensor(steps.pop(), dtype=torch.float32),
                 "exp_avg": to_stacked(name, [state["exp_avg"] for state in states], self.transposed),
                 "exp_avg_sq": to_stacked(name, [state["exp_avg_sq"] for state in states], self.transposed),
             }
+            if name in plain:
+                self.plain.state[stacked] = self.states[name]
 
     @staticmethod
     def member_state(optimizer: torch.optim.Optimizer, parameter: torch.Tensor) -> dict:
@@ -209,13 +214,34 @@ class StackedAdam:
         return state
 
     def step(self, grads: list[torch.Tensor | None]) -> None:
-        for stacked, grad in zip(self.params.values(), grads):
-            # the CPU fused kernel walks memory in the parameter's order and ignores the gradient's
-            # strides (a transposed gradient would be applied scrambled), so hand it contiguous:
-            # test_together.py::test_stacked_adam_steps_each_seed_as_adam_even_with_transposed_gradients
-            stacked.grad = grad.contiguous() if grad is not None else None
-        for part in self.parts:
-            part.step()
+        """One Adam step of every stacked parameter that has a gradient (None: no loss term
+        reached it, and, as torch.optim.Adam, its step count and moments stay as they are)."""
+        by_name = dict(zip(self.params, grads))
+        self.fused_step([(name, by_name[name]) for name in self.fused_names if by_name[name] is not None])
+        if self.plain is not None:
+            for name, stacked in self.params.items():
+                if name not in self.fused_names:
+                    stacked.grad = by_name[name]
+            self.plain.step()
+
+    @torch.no_grad()
+    def fused_step(self, named_grads: list[tuple[str, torch.Tensor]]) -> None:
+        """torch.optim.Adam(fused=True).step's own two calls on the CPU, made directly: the same
+        kernel on the same tensors (so the same bits), without the optimiser's per-step Python
+        (its group and state walk cost about a fifth of the kernel's time on a 10-seed stack)."""
+        if not named_grads:
+            return
+        states = [self.states[name] for name, _ in named_grads]
+        steps = [state["step"] for state in states]
+        torch._foreach_add_(steps, 1)
+        beta1, beta2 = self.settings["betas"]
+        # the CPU fused kernel walks memory in the parameter's order and ignores the gradient's
+        # strides (a transposed gradient would be applied scrambled), so hand it contiguous:
+        # test_together.py::test_stacked_adam_steps_each_seed_as_adam_even_with_transposed_gradients
+        torch._fused_adam_([self.params[name] for name, _ in named_grads], [g.contiguous() for _, g in named_grads],
+                           [state["exp_avg"] for state in states], [state["exp_avg_sq"] for state in states], [],
+                           steps, amsgrad=False, lr=self.settings["lr"], beta1=beta1, beta2=beta2, weight_decay=0.0,
+                           eps=self.settings["eps"], maximize=False, grad_scale=None, found_inf=None)
 
     @torch.no_grad()
     def write_back(self) -> None:

@@ -148,6 +148,54 @@ def test_stacked_adam_steps_each_seed_as_adam_even_with_transposed_gradients():
         assert float(optimizers[s].state[net[0].weight]["step"]) == 1.0
 
 
+def test_stacked_adam_is_each_seeds_own_adam_to_the_bit_and_skips_what_has_no_gradient():
+    """The stacked step calls the fused kernel directly, not through torch.optim.Adam: each seed's
+    parameters and moments must still be, bit for bit, those its own Adam(fused=True) makes (the
+    head bias of 3, no whole vector a seed, takes the plain form: its own Adam(foreach=False)),
+    and a layer without gradient in a step keeps its parameters, moments and step count, as
+    torch.optim.Adam skips a parameter whose .grad is None."""
+    torch.manual_seed(3)
+
+    def network():
+        return torch.nn.Sequential(torch.nn.Linear(16, 32), torch.nn.Tanh(), torch.nn.Linear(32, 3))
+
+    networks = [network() for _ in range(3)]
+    references = [network() for _ in range(3)]
+    for ref, net in zip(references, networks):
+        ref.load_state_dict(net.state_dict())
+    ref_fused = [torch.optim.Adam([r[0].weight, r[0].bias, r[2].weight], lr=0.01, eps=1e-5, fused=True)
+                 for r in references]
+    ref_plain = [torch.optim.Adam([r[2].bias], lr=0.01, eps=1e-5, foreach=False) for r in references]
+    optimizers = [torch.optim.Adam(n.parameters(), lr=0.01, eps=1e-5, fused=True) for n in networks]
+    params = stacked.stack_parameters(networks)
+    adam = stacked.StackedAdam(optimizers, networks, params)
+    assert adam.fused_names == ["0.weight", "0.bias", "2.weight"]  # the bias of 3 is the plain one
+    for step in range(3):
+        grads = [torch.randn_like(p) for p in params.values()]
+        if step == 1:  # no loss term reaches the first layer in this step
+            grads[0] = grads[1] = None
+        adam.step(grads)
+        for s, ref in enumerate(references):
+            for (name, _), grad in zip(params.items(), grads):
+                layer, kind = name.split(".")
+                own = None if grad is None else grad[s].t() if kind == "weight" else grad[s]  # stacked (S, in, out)
+                getattr(ref[int(layer)], kind).grad = None if own is None else own.contiguous()
+            ref_fused[s].step()
+            ref_plain[s].step()
+    adam.write_back()
+    stacked.write_back(networks, params)
+    for s, (ref, net) in enumerate(zip(references, networks)):
+        for mine, theirs in zip(net.parameters(), ref.parameters()):
+            assert torch.equal(mine, theirs)
+            ref_state = {**ref_fused[s].state, **ref_plain[s].state}[theirs]
+            state = optimizers[s].state[mine]
+            assert float(state["step"]) == float(ref_state["step"])
+            assert torch.equal(state["exp_avg"], ref_state["exp_avg"])
+            assert torch.equal(state["exp_avg_sq"], ref_state["exp_avg_sq"])
+    assert float(optimizers[0].state[networks[0][0].weight]["step"]) == 2.0  # skipped once
+    assert float(optimizers[0].state[networks[0][2].weight]["step"]) == 3.0
+
+
 class MemoryCheckpointer:
     """A checkpointer that keeps the latest state, serialised as a real checkpoint is."""
 
