@@ -183,7 +183,7 @@ class StackedAdam:
         # size. The few small rest (head biases) take Adam's plain elementwise form.
         fused = {n: p for n, p in params.items() if p[0].numel() % FUSED_ALIGNMENT == 0}
         plain = {n: p for n, p in params.items() if n not in fused}
-        self.fused_names = list(fused)
+        self.fused_names, self.plain_names = list(fused), list(plain)
         self.settings = settings
         self.plain = torch.optim.Adam(list(plain.values()), foreach=False, **settings) if plain else None
         named = [dict(net.named_parameters()) for net in networks]
@@ -219,9 +219,8 @@ class StackedAdam:
         by_name = dict(zip(self.params, grads))
         self.fused_step([(name, by_name[name]) for name in self.fused_names if by_name[name] is not None])
         if self.plain is not None:
-            for name, stacked in self.params.items():
-                if name not in self.fused_names:
-                    stacked.grad = by_name[name]
+            for name in self.plain_names:
+                self.params[name].grad = by_name[name]
             self.plain.step()
 
     @torch.no_grad()
