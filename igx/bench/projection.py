@@ -3,8 +3,9 @@
 The grid: every Minigrid map x the nine Figure-2 algorithms x 10 seeds x the configured frame
 budget (2^20), run by `igx run` with `--jobs` = the usable cores, one torch thread per worker.
 Assumptions, stated in the output too: every map trains at late_explore's measured speed (the
-network dominates an update; the env is a small share); jobs scale linearly across cores (each
-worker has a core of its own); an evaluation costs what it was measured to cost on late_explore,
+network dominates an update; the env is a small share); each job runs on a core of its own at
+the speed the bench measured with one 10-seed worker per core side by side (cores share caches
+and memory bandwidth, which a Minigrid update leans on); an evaluation costs what it was measured to cost on late_explore,
 scaled by the map's time limit for the time-limit bound (a 7x7 map's episodes end at 98 steps,
 late_explore's at 162). A run takes as many evaluations as the training loop's schedule gives it
 (`igx.agents.loop.evaluation_frames`: frame 0, every eval_every, the last frame; 129 for 2^20
@@ -45,14 +46,15 @@ def algorithm_speeds(measured: dict[str, float], figure2: list[str],
 
 
 def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_factor: float,
-               best: tuple[str, float] | None = None) -> dict:
+               best: tuple[str, float] | None = None, sharing: float = 1.0) -> dict:
     """Projected wall hours of the grid, without evaluations and with the paper's schedule: one
     run a worker in fp32, the 10-seed groups in fp32 (`grouped_factor`: their measured speed over
-    one run's), and `best` = (mode, factor), the fastest mode measured."""
+    one run's), and `best` = (mode, factor), the fastest mode measured; each of the `jobs`
+    workers at `sharing` times one worker's speed alone (measured with them all side by side)."""
     train, eval_untrained, eval_bound, eval_trained = grid_seconds(speeds, evaluation)
 
     def hours(seconds: float) -> float:
-        return seconds / jobs / SECONDS_PER_HOUR
+        return seconds / (jobs * sharing) / SECONDS_PER_HOUR
 
     figures = {
         "without_eval": hours(train),
@@ -125,7 +127,7 @@ def grid_seconds(speeds: dict[str, dict], evaluation: dict) -> tuple[float, floa
     return train, eval_untrained, eval_bound, eval_trained
 
 
-def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
+def grid_facts(speeds: dict[str, dict], jobs: int, sharing: float = 1.0) -> dict:
     from environments.minigrid.maps import MAPS
     from igx.agents.config import TRAINING_DEFAULTS
 
@@ -134,10 +136,12 @@ def grid_facts(speeds: dict[str, dict], jobs: int) -> dict:
         "runs": len(MAPS) * len(speeds) * SEEDS, "frames_per_run": int(TRAINING_DEFAULTS["frames"]),
         "eval_every": int(TRAINING_DEFAULTS["eval_every"]), "eval_episodes": int(TRAINING_DEFAULTS["eval_episodes"]),
         "evaluations_per_run": {algo: evaluations_per_run(figure2_config(algo)) for algo in speeds},
-        "jobs": jobs,
+        "jobs": jobs, "sharing_factor": sharing,
         "assumptions": [
             "every map trains at late_explore's measured frames/s",
-            f"--jobs {jobs} workers scale linearly, one core and one torch thread each (an otherwise idle machine)",
+            f"--jobs {jobs} workers, one core and one torch thread each (an otherwise idle machine), each at "
+            f"{sharing:.3f}x the speed of one alone: the 10-seed group's measured with {jobs} side by side"
+            if jobs > 1 else "one worker, one core and one torch thread (an otherwise idle machine)",
             "evaluation: 'untrained_policy' is the measured cost with the initial network (short episodes), "
             "'time_limit_bound' every episode running to the map's time limit (the costliest possible); "
             "a trained policy lies between; 'trained_policies' the cost measured on the bench's trained "

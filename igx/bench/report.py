@@ -108,6 +108,7 @@ def projection_section(summary: dict) -> list[str]:
              f"x {facts['frames_per_run']:,} frames = {facts['runs']} runs, --jobs {facts['jobs']}"]
     for algo, speed in summary["algorithms_fps"].items():
         lines.append(f"  {algo:<22} {speed['fps']:>9,.0f} frames/s  ({speed['source']})")
+    lines += side_by_side_lines(summary.get("side_by_side"))
     lines += [
         f"  without evaluation                               {hours['without_eval']:>8.1f} h",
         f"  with evaluation every {facts['eval_every']} frames ({facts['eval_episodes']} episodes): "
@@ -126,6 +127,16 @@ def projection_section(summary: dict) -> list[str]:
                      f"best mode {hours['best_with_eval_trained_policies']:.1f} h")
     lines += [f"  assumes {a}" for a in facts["assumptions"]]
     return lines
+
+
+def side_by_side_lines(sharing: dict | None) -> list[str]:
+    if not sharing or not sharing.get("measured"):
+        return []
+    each = ", ".join(f"{value:,.0f}" for value in sharing["fps_each"])
+    return [f"  {sharing['workers']} 10-seed workers side by side (cores {sharing['cores']}): {each} frames/s each "
+            f"({sharing['fps_total']:,.0f} in all; peak RSS "
+            f"{', '.join(f'{mb:.0f}' for mb in sharing['peak_rss_mb'])} MiB) against {sharing['alone_fps']:,.0f} alone "
+            f"just before: {sharing['ratio']:.3f}x a worker, the grid's workers taken at {sharing['factor']:.3f}x"]
 
 
 def trained_section(summary: dict) -> list[str]:

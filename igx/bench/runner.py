@@ -49,6 +49,7 @@ class Measurement:
     kind: str  # a name in igx.bench.measure.MEASUREMENTS
     params: dict
     title: str  # what the progress line says
+    side_by_side: bool = False  # one child per usable core, all at once (run_children_together)
 
 
 def make_options(quick: bool, repeats: int | None, seconds: float | None, burn_in: int | None,
@@ -94,6 +95,7 @@ def plan(options: BenchOptions) -> list[Measurement]:
         training("ppo/igx", "ppo", 1, options, "PPO, igx, one run"),
         Measurement("ppo/sb3", "sb3_training", window, "PPO, Stable-Baselines3"),
         training("ppo/igx_grouped", "ppo", GROUP_SEEDS, options, f"PPO, igx, {GROUP_SEEDS} seeds together"),
+        *side_by_side_groups(options),
         training("elf/igx", "elf", 1, options, "ELF, igx, one run"),
         Measurement("profile/ppo/igx", "igx_profile", {"algo": "ppo", **window},
                     "time shares, PPO, igx"),
@@ -119,6 +121,20 @@ def plan(options: BenchOptions) -> list[Measurement]:
                               against="ppo")
                      for algo in projection_algorithms(options)]
     return measurements
+
+
+def side_by_side_groups(options: BenchOptions) -> list[Measurement]:
+    """The 10-seed group again right after it is timed alone, now one worker per usable core at
+    once, as a grid runs them (`--jobs` = the cores): the cores share caches and memory, and a
+    Minigrid update moves the whole stack's weights, gradients and moments at every step, so the
+    projection takes the workers' speed side by side, not one alone's times the cores. None on a
+    machine with one usable core."""
+    cores = usable_cores()
+    if len(cores) < 2:
+        return []
+    group = training("ppo/igx_grouped_side_by_side", "ppo", GROUP_SEEDS, options,
+                     f"PPO, igx, {GROUP_SEEDS} seeds together, {len(cores)} workers side by side (cores {cores})")
+    return [Measurement(group.label, group.kind, group.params, group.title, side_by_side=True)]
 
 
 def trained_groups(options: BenchOptions) -> list[Measurement]:
@@ -164,7 +180,12 @@ def run_all(options: BenchOptions, progress: Callable[[str], None] = lambda _: N
         progress(f"[{index}/{len(measurements)}] {measurement.title}")
         # a trained group first trains one run to 2^20 frames: minutes, more on a slow core
         timeout = 3600.0 if measurement.kind == "igx_trained_group" else 900.0
-        results[measurement.label] = run_child(measurement, options.core, timeout=timeout, isa=options.isa)
+        if measurement.side_by_side:
+            cores = usable_cores()
+            results[measurement.label] = {"cores": cores, "workers": run_children_together(
+                measurement, cores, timeout=timeout, isa=options.isa)}
+        else:
+            results[measurement.label] = run_child(measurement, options.core, timeout=timeout, isa=options.isa)
     return results
 
 

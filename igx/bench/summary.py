@@ -223,6 +223,22 @@ def worker_costs_summary(results: dict[str, dict]) -> dict:
     return {key: value for key, value in costs.items() if key not in ("samples", "process")}
 
 
+def side_by_side_summary(results: dict[str, dict]) -> dict:
+    """The 10-seed group's speed with one worker per usable core at once against one alone, timed
+    right before: `factor`, each worker's mean speed over the lone one's, at most 1 (sharing caches
+    and memory cannot speed a worker up: a figure over 1 is the host's drift between the two), is
+    what the grid projection takes each of its `--jobs` workers to run at."""
+    together = results.get("ppo/igx_grouped_side_by_side")
+    if together is None:
+        return {"workers": 1, "factor": 1.0, "measured": False}
+    each = [fps(worker) for worker in together["workers"]]
+    alone = fps(results["ppo/igx_grouped"])
+    ratio = finite_ratio(sum(each) / len(each), alone)
+    return {"workers": len(each), "cores": together["cores"], "fps_each": each, "fps_total": sum(each),
+            "alone_fps": alone, "ratio": ratio, "factor": min(1.0, ratio), "measured": True,
+            "peak_rss_mb": [worker["process"]["peak_rss_mb"] for worker in together["workers"]]}
+
+
 def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, trained: dict) -> dict:
     from igx.agents.spec import figure2_ids
 
@@ -245,9 +261,10 @@ def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, tr
     costs = [t["run_average_evaluation_s"] for t in trained.values() if "run_average_evaluation_s" in t]
     if costs:  # an evaluation as trained policies cost it, averaged over a run and the maps trained
         evaluation = {**evaluation, "trained_policies_s": sum(costs) / len(costs)}
+    sharing = side_by_side_summary(results)["factor"] if jobs > 1 else 1.0
     return {"algorithms_fps": speeds,
-            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor, best),
-            "projection": projection.grid_facts(speeds, jobs)}
+            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor, best, sharing),
+            "projection": projection.grid_facts(speeds, jobs, sharing)}
 
 
 def versions() -> dict:
@@ -285,13 +302,15 @@ def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
 def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
     evaluation = evaluation_summary(results["evaluation"])
     trained = trained_summary(results)
+    alone = {label: r for label, r in results.items() if "process" in r}  # one child each
     return {
         **training_comparisons(results),
         **bf16_comparisons(results),
         "env_steps": results["env_steps"]["by_n"],
         "time_shares": time_shares(results),
-        "peak_rss_mb": {label: r["process"]["peak_rss_mb"] for label, r in results.items()},
-        "measurement_wall_s": {label: r["process"]["wall_s"] for label, r in results.items()},
+        "peak_rss_mb": {label: r["process"]["peak_rss_mb"] for label, r in alone.items()},
+        "measurement_wall_s": {label: r["process"]["wall_s"] for label, r in alone.items()},
+        "side_by_side": side_by_side_summary(results),
         "evaluation": evaluation,
         "trained_policies": trained,
         "worker_costs": worker_costs_summary(results),
@@ -299,7 +318,7 @@ def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
         **projection_summary(results, evaluation, jobs=len(usable_cores()), trained=trained),
         "precision": precision_summary(options),
         "versions": versions(),
-        "threads": threads(options, results),
+        "threads": threads(options, alone),
         "options": options_json(options),
     }
 

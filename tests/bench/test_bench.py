@@ -14,7 +14,7 @@ from clitools import igx, igx_json
 
 TOP_LEVEL_KEYS = ("ppo", "ppo_grouped_10", "elf", "env_steps", "time_shares", "peak_rss_mb", "evaluation",
                   "algorithms_fps", "projection_hours", "projection", "precision", "versions", "threads",
-                  "trained_policies", "slice_projection", "worker_costs")
+                  "trained_policies", "slice_projection", "worker_costs", "side_by_side")
 FIGURES = {
     "ppo": ("igx_fps", "sb3_fps", "ratio_vs_sb3", "igx_fps_cpu_time", "sb3_fps_cpu_time", "ratio_vs_sb3_cpu_time"),
     "ppo_grouped_10": ("igx_fps", "igx_fps_per_seed", "sb3_fps", "ratio_vs_sb3", "ratio_vs_igx_one_run"),
@@ -397,3 +397,71 @@ def test_the_slice_books_the_workers_start_and_registry_writes():
     assert by_hand["registry_s"] == pytest.approx(registry)
     assert by_hand["projected_wall_s"] == pytest.approx(wall + 2.0 + registry)
     assert "registry_s" not in slice_projection(trained) and "registry" in slice_projection(trained)["not_booked"]
+
+
+@pytest.mark.slow  # one real `igx bench --quick` for all of these: over a minute
+def test_the_bench_times_a_worker_per_core_side_by_side_and_the_projection_takes_their_speed(bench):
+    from igx.cpu import usable_cores
+
+    sharing = bench["side_by_side"]
+    if len(usable_cores()) < 2:
+        assert sharing == {"workers": 1, "factor": 1.0, "measured": False}
+        return
+    assert sharing["measured"] and sharing["workers"] == len(usable_cores()) == bench["projection"]["jobs"]
+    assert all(positive_finite(value) for value in sharing["fps_each"])
+    assert 0 < sharing["factor"] <= 1 and sharing["factor"] == min(1.0, sharing["ratio"])
+    assert bench["projection"]["sharing_factor"] == sharing["factor"]
+
+
+def test_workers_side_by_side_are_real_children_one_a_core():
+    """Real measuring children, one pinned to each usable core at once, each timing its own group."""
+    from igx.bench.runner import Measurement, run_children_together
+    from igx.bench.summary import fps
+    from igx.cpu import usable_cores
+
+    cores = usable_cores()[:2]
+    window = {"algo": "ppo", "seeds": 2, "precision": "fp32", "seconds": 0.05, "repeats": 1, "burn_in": 0}
+    workers = run_children_together(Measurement("side", "igx_training", window, "side by side"), cores)
+    assert [w["process"]["cores"] for w in workers] == [[core] for core in cores]
+    assert all(fps(w) > 0 for w in workers)
+
+
+def test_the_projection_takes_each_worker_at_its_speed_side_by_side():
+    """Side by side each worker ran at 0.8x of one alone: the grid's hours are 1/0.8 of what the
+    cores alone would give; a ratio over 1 (the host's drift) is taken as 1; one core shares nothing."""
+    from igx.bench.summary import projection_summary, side_by_side_summary
+
+    measured = lambda value: {"fps": {"median": value}, "process": {"peak_rss_mb": 400.0}}  # noqa: E731
+    results = {"ppo/igx": measured(1000.0), "elf/igx": measured(500.0), "ppo/igx_grouped": measured(4000.0)}
+    evaluation = {"max_steps": 162, "untrained_policy_s": 0.01, "time_limit_bound_s": 0.1}
+    apart = projection_summary(results, evaluation, 2, {})
+    assert side_by_side_summary(results) == {"workers": 1, "factor": 1.0, "measured": False}
+    results["ppo/igx_grouped_side_by_side"] = {"cores": [0, 1], "workers": [measured(3000.0), measured(3400.0)]}
+    sharing = side_by_side_summary(results)
+    assert sharing["ratio"] == pytest.approx(0.8) and sharing["factor"] == pytest.approx(0.8)
+    assert sharing["fps_total"] == pytest.approx(6400.0)
+    shared = projection_summary(results, evaluation, 2, {})
+    for key, hours in apart["projection_hours"].items():
+        if key != "best_mode":
+            assert shared["projection_hours"][key] == pytest.approx(hours / 0.8), key
+    assert shared["projection"]["sharing_factor"] == pytest.approx(0.8)
+    assert "0.800x" in " ".join(shared["projection"]["assumptions"])
+    alone = projection_summary(results, evaluation, 1, {})  # one job: nothing shared, whatever was measured
+    assert alone["projection"]["sharing_factor"] == 1.0
+    assert alone["projection_hours"]["without_eval"] == pytest.approx(2 * apart["projection_hours"]["without_eval"])
+    results["ppo/igx_grouped_side_by_side"]["workers"] = [measured(4400.0), measured(4200.0)]
+    assert side_by_side_summary(results)["factor"] == 1.0 and side_by_side_summary(results)["ratio"] > 1
+
+
+def test_the_plan_times_the_group_side_by_side_only_where_there_are_cores_to_share(monkeypatch):
+    from igx.bench import runner
+
+    options = runner.make_options(quick=True, repeats=None, seconds=None, burn_in=None, core=0)
+    monkeypatch.setattr(runner, "usable_cores", lambda: [0, 1])
+    labels = [m.label for m in runner.plan(options)]
+    together = [m for m in runner.plan(options) if m.side_by_side]
+    assert [m.label for m in together] == ["ppo/igx_grouped_side_by_side"]
+    assert labels.index("ppo/igx_grouped_side_by_side") == labels.index("ppo/igx_grouped") + 1  # right after it
+    assert together[0].params == next(m for m in runner.plan(options) if m.label == "ppo/igx_grouped").params
+    monkeypatch.setattr(runner, "usable_cores", lambda: [0])
+    assert not any(m.side_by_side for m in runner.plan(options))
