@@ -178,11 +178,6 @@ class Bucket:
     inputs: torch.Tensor  # (n * size,) flat sample indices: each seed's distinct inputs, padded
     size: int
 
-    @property
-    def seeds(self) -> torch.Tensor:
-        """The seeds as a tensor (n,)."""
-        return torch.tensor(self.seed_ids, dtype=torch.int64)
-
 
 @dataclass(frozen=True)
 class DistinctRows:

@@ -11,7 +11,7 @@ import json
 import os
 import subprocess
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -134,7 +134,7 @@ def side_by_side_groups(options: BenchOptions) -> list[Measurement]:
         return []
     group = training("ppo/igx_grouped_side_by_side", "ppo", GROUP_SEEDS, options,
                      f"PPO, igx, {GROUP_SEEDS} seeds together, {len(cores)} workers side by side (cores {cores})")
-    return [Measurement(group.label, group.kind, group.params, group.title, side_by_side=True)]
+    return [replace(group, side_by_side=True)]
 
 
 def trained_groups(options: BenchOptions) -> list[Measurement]:

@@ -128,13 +128,13 @@ def sample_lists(counts: list[int]) -> list[torch.Tensor]:
 ])
 def test_stacks_are_runs_where_they_cost_few_more_passes_than_sizes(counts, extra, expected):
     buckets, place = stack_buckets(sample_lists(counts), extra_stacks=extra)
-    assert [bucket.seeds.tolist() for bucket in buckets] == expected
+    assert [list(bucket.seed_ids) for bucket in buckets] == expected
     start = 0  # each seed's place: where its first output lies, the buckets laid end to end
     for bucket in buckets:
-        for i, seed in enumerate(bucket.seeds.tolist()):
+        for i, seed in enumerate(list(bucket.seed_ids)):
             assert place[seed] == start + i * bucket.size
             assert bucket.inputs[i * bucket.size].item() == 1000 * seed  # its own inputs, first first
-        start += len(bucket.seeds) * bucket.size
+        start += len(bucket.seed_ids) * bucket.size
 
 
 @pytest.mark.parametrize("precision", ["fp32", "bf16"])
@@ -155,12 +155,12 @@ def test_runs_and_gathered_stacks_give_every_seed_the_same_bits(precision):
             pieces = bucket_outputs(network, params, obs, buckets, 4)
         by_seed = {}
         for bucket, (logits, values, _) in zip(buckets, pieces):
-            for i, seed in enumerate(bucket.seeds.tolist()):
+            for i, seed in enumerate(list(bucket.seed_ids)):
                 by_seed[seed] = (logits[i].float(), values[i].float())
         loss = sum((logits.log_softmax(-1)[:, 0] * (s + 1)).sum() + (values ** 2).sum()
                    for s, (logits, values) in by_seed.items())
         grads = torch.autograd.grad(loss, list(params.values()))
-        results.append(([bucket.seeds.tolist() for bucket in buckets], by_seed, grads))
+        results.append(([list(bucket.seed_ids) for bucket in buckets], by_seed, grads))
     (runs, outs_runs, grads_runs), (sizes, outs_sizes, grads_sizes) = results
     assert runs == [[0, 1], [2], [3]] and sizes == [[0, 1, 3], [2]]
     for seed in range(4):
