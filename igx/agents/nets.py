@@ -110,6 +110,7 @@ class MinigridActorCritic(ActorCritic):
             nn.ReLU(),
         )
         init_normalized_rows(self)
+        stacked.lay_out_for_stacking(self)
 
     def features(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         image = obs["image"].long()  # (B, view_x, view_y, channel)
@@ -151,6 +152,7 @@ class GraphActorCritic(ActorCritic):
             nn.ReLU(),
         )
         init_normalized_rows(self)
+        stacked.lay_out_for_stacking(self)
 
     def one_hot(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         joint = obs["node"].long() * self.KNOWLEDGE_VALUES + obs["knowledge"].long()

@@ -156,13 +156,14 @@ class StackedLearner:
         stacked.write_back(self.networks, self.params)
 
 
-def contiguous_gradients(network) -> None:
-    """Each gradient laid out as its parameter: the fused CPU Adam walks a gradient in its
-    parameter's element order whatever its strides (`StackedAdam.step` says the same)."""
+def gradients_laid_out_as_parameters(network) -> None:
+    """Each gradient laid out in memory as its parameter (whose own layout may be transposed:
+    `stacked.lay_out_for_stacking`): the fused CPU Adam walks a gradient in its parameter's
+    memory order whatever the gradient's strides (`StackedAdam.step` says the same)."""
     for parameter in network.parameters():
         grad = parameter.grad
         if grad is not None and grad.stride() != parameter.stride():
-            parameter.grad = grad.contiguous()
+            parameter.grad = torch.empty_like(parameter).copy_(grad)
 
 
 def stacked_peer(trainers: list[Trainer], peer_name: str | None):
@@ -245,7 +246,7 @@ class NetworkLearner:
         with section("clip_grad_norm"):
             norm = torch.nn.utils.clip_grad_norm_(self.network.parameters(), self.max_grad_norm)
         with section("adam_step"):
-            contiguous_gradients(self.network)
+            gradients_laid_out_as_parameters(self.network)
             self.optimizer.step()
         return norm
 

@@ -27,6 +27,20 @@ def linear_weights(network: nn.Module) -> set[str]:
     return {f"{prefix}.weight" for prefix, module in network.named_modules() if isinstance(module, nn.Linear)}
 
 
+def lay_out_for_stacking(network: nn.Module) -> None:
+    """Store each Linear weight of a stackable network in (in, out) memory order, its (out, in)
+    shape unchanged (a transposed view): stacking it as (S, in, out), and writing it back, are then
+    plain copies of memory, where a (out, in)-ordered weight needs a transposing copy a few times
+    slower; Adam's moments (`zeros_like`) and the gradients (autograd gives a parameter's gradient
+    its layout) follow. Only where each element lies changes, never a value: the stacked passes
+    and the optimiser see exactly the numbers they did (docs/decisions.md "Passes that change no
+    bit"). Called by a network's constructor, after its initialisation and before any optimiser
+    holds the parameters."""
+    for module in network.modules():
+        if isinstance(module, nn.Linear):
+            module.weight = nn.Parameter(module.weight.detach().t().contiguous().t())
+
+
 def to_stacked(name: str, tensors: list[torch.Tensor], transposed: set[str]) -> torch.Tensor:
     if name in transposed:
         return torch.stack([t.detach().t() for t in tensors])

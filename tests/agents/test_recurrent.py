@@ -238,24 +238,30 @@ def test_recurrent_optimisers_step_fused_and_a_resumed_checkpoint_keeps_the_kern
 
 
 def test_the_fused_step_matches_adam_to_rounding_even_on_a_transposed_gradient():
-    """The fused CPU kernel walks a gradient in its parameter's element order whatever its strides;
-    NetworkLearner hands it gradients laid out as their parameters (`contiguous_gradients`)."""
-    from igx.agents.optimise import contiguous_gradients
+    """The fused CPU kernel walks a gradient in its parameter's memory order whatever its strides;
+    NetworkLearner hands it gradients laid out as their parameters
+    (`gradients_laid_out_as_parameters`), also where the parameter's own storage is transposed
+    (`stacked.lay_out_for_stacking`) and the gradient is not."""
+    from igx.agents.optimise import gradients_laid_out_as_parameters
+    from igx.agents.stacked import lay_out_for_stacking
 
     torch.manual_seed(4)
     nets = [torch.nn.Sequential(torch.nn.Linear(6, 5), torch.nn.Linear(5, 3)) for _ in range(2)]
     nets[1].load_state_dict(nets[0].state_dict())
+    lay_out_for_stacking(nets[0][1])  # in-major storage; its gradients below come out-major
+    assert not nets[0][1].weight.is_contiguous()
     fused = torch.optim.Adam(nets[0].parameters(), lr=0.05, fused=True)
     plain = torch.optim.Adam(nets[1].parameters(), lr=0.05)
     for step in range(5):
         for net in nets:
             grads = [torch.randn(p.shape[::-1], generator=torch.Generator().manual_seed(step * 10 + i)).t()
-                     if p.dim() == 2 else torch.randn(p.shape, generator=torch.Generator().manual_seed(step * 10 + i))
+                     if p.dim() == 2 and i == 0
+                     else torch.randn(p.shape, generator=torch.Generator().manual_seed(step * 10 + i))
                      for i, p in enumerate(net.parameters())]
             for p, g in zip(net.parameters(), grads):
                 p.grad = g
-        assert not nets[0][0].weight.grad.is_contiguous()
-        contiguous_gradients(nets[0])
+        assert not nets[0][0].weight.grad.is_contiguous() and nets[0][1].weight.grad.is_contiguous()
+        gradients_laid_out_as_parameters(nets[0])
         fused.step()
         plain.step()
     for a, b in zip(nets[0].parameters(), nets[1].parameters()):

@@ -87,6 +87,44 @@ def test_stacked_network_outputs_match_each_network():
         torch.testing.assert_close(values[s], own_values, rtol=1e-5, atol=1e-6)
 
 
+def linear_weights_of(trainer: Trainer) -> list[torch.Tensor]:
+    return [module.weight for net in trainer.networks.values() for module in net.modules()
+            if isinstance(module, torch.nn.Linear)]
+
+
+@pytest.mark.parametrize("algo, env, family", [("ppo", "late_explore", "minigrid"), ("advisor", "example_4", "graph")])
+def test_linear_weights_are_stored_in_stacking_order_with_the_values_of_the_plain_layout(algo, env, family, monkeypatch):
+    """`stacked.lay_out_for_stacking`: each Linear weight of a stackable network lies in memory as
+    its (in, out) stack, so stacking is a plain copy; its values are those of the plain layout;
+    Adam's moments follow it through an update; a checkpoint brings both back laid out so."""
+    config = {**config_of(algo, env, family), "seed": 5}
+    trainer, resumed = Trainer(config, 5), Trainer(config, 5)
+    with monkeypatch.context() as patched:
+        patched.setattr(stacked, "lay_out_for_stacking", lambda network: None)
+        plain = Trainer(config, 5)
+    try:
+        assert all(w.is_contiguous() for w in linear_weights_of(plain))  # the patch took
+        for name, net in trainer.networks.items():
+            for key, tensor in net.state_dict().items():
+                assert torch.equal(tensor, plain.networks[name].state_dict()[key]), f"{name}.{key}"
+        update_group([trainer])
+        buffer = io.BytesIO()
+        torch.save(trainer.state_dict(), buffer)
+        buffer.seek(0)
+        resumed.load_state_dict(torch.load(buffer, weights_only=False))
+        for each in (trainer, resumed):
+            weights = linear_weights_of(each)
+            assert weights and all(w.t().is_contiguous() for w in weights)
+            assert all(not w.is_contiguous() for w in weights if min(w.shape) > 1)
+            moments = [s.optimizer.state[w][k] for s in each.streams for w in weights if w in s.optimizer.state
+                       for k in ("exp_avg", "exp_avg_sq")]
+            assert moments and all(m.t().is_contiguous() for m in moments)
+        assert_same_state(resumed, trainer)
+    finally:
+        for t in (trainer, resumed, plain):
+            t.close()
+
+
 def test_gradient_clipping_takes_each_seeds_own_norm():
     torch.manual_seed(1)
     grads = [torch.randn(4, 16, 8) * torch.tensor([0.1, 1.0, 10.0, 0.01]).reshape(4, 1, 1), torch.randn(4, 8)]
