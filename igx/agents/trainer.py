@@ -208,12 +208,24 @@ class Trainer:
             # (None before recurrent networks took the fused one): the kernel is this code's choice
             for group in s.optimizer.param_groups:
                 group["fused"] = fused_adam(self.networks[s.stream.network])
+            moments_laid_out_as_parameters(s.optimizer)
             s.collector.load_state_dict(decode(state["collectors"][s.stream.name]))
         self.eval_env.load_state_dict(decode(state["eval_env"]))
         self.generator.set_state(state["generator"])
         self.eval_generator.set_state(state["eval_generator"])
         # a checkpoint from before the tables prefilled has none: the next table starts empty
         self.acting_inputs = dict(state.get("acting_inputs", {}))
+
+
+def moments_laid_out_as_parameters(optimizer: torch.optim.Optimizer) -> None:
+    """Each loaded moment laid out in memory as its parameter, as Adam lays out the moments it
+    creates: a checkpoint written before stackable networks stored their weights in stacking
+    order (`igx.agents.stacked.lay_out_for_stacking`) holds them in torch's order, which a group
+    would otherwise stack with a transposing copy at every update. Values do not change."""
+    for parameter, state in optimizer.state.items():
+        for key, value in state.items():
+            if isinstance(value, torch.Tensor) and value.shape == parameter.shape and value.stride() != parameter.stride():
+                state[key] = torch.empty_like(parameter).copy_(value)
 
 
 def close_env(env) -> None:

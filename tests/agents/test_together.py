@@ -96,9 +96,10 @@ def linear_weights_of(trainer: Trainer) -> list[torch.Tensor]:
 def test_linear_weights_are_stored_in_stacking_order_with_the_values_of_the_plain_layout(algo, env, family, monkeypatch):
     """`stacked.lay_out_for_stacking`: each Linear weight of a stackable network lies in memory as
     its (in, out) stack, so stacking is a plain copy; its values are those of the plain layout;
-    Adam's moments follow it through an update; a checkpoint brings both back laid out so."""
+    Adam's moments follow it through an update; a checkpoint brings both back laid out so, one
+    from before the layout too."""
     config = {**config_of(algo, env, family), "seed": 5}
-    trainer, resumed = Trainer(config, 5), Trainer(config, 5)
+    trainer, resumed, from_old = Trainer(config, 5), Trainer(config, 5), Trainer(config, 5)
     with monkeypatch.context() as patched:
         patched.setattr(stacked, "lay_out_for_stacking", lambda network: None)
         plain = Trainer(config, 5)
@@ -112,7 +113,12 @@ def test_linear_weights_are_stored_in_stacking_order_with_the_values_of_the_plai
         torch.save(trainer.state_dict(), buffer)
         buffer.seek(0)
         resumed.load_state_dict(torch.load(buffer, weights_only=False))
-        for each in (trainer, resumed):
+        old = trainer.state_dict()  # as a checkpoint of the code before: moments in torch's order
+        for optimizer in old["optimizers"].values():  # new dicts: state_dict's are the live ones
+            optimizer["state"] = {i: {k: v if k == "step" else v.contiguous() for k, v in state.items()}
+                                  for i, state in optimizer["state"].items()}
+        from_old.load_state_dict(old)
+        for each in (trainer, resumed, from_old):
             weights = linear_weights_of(each)
             assert weights and all(w.t().is_contiguous() for w in weights)
             assert all(not w.is_contiguous() for w in weights if min(w.shape) > 1)
@@ -120,8 +126,9 @@ def test_linear_weights_are_stored_in_stacking_order_with_the_values_of_the_plai
                        for k in ("exp_avg", "exp_avg_sq")]
             assert moments and all(m.t().is_contiguous() for m in moments)
         assert_same_state(resumed, trainer)
+        assert_same_state(from_old, trainer)
     finally:
-        for t in (trainer, resumed, plain):
+        for t in (trainer, resumed, from_old, plain):
             t.close()
 
 
