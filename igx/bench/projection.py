@@ -46,37 +46,70 @@ def algorithm_speeds(measured: dict[str, float], figure2: list[str],
 
 
 def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_factor: float,
-               best: tuple[str, float] | None = None, sharing: float = 1.0) -> dict:
+               best: tuple[str, float] | None = None, sharing: float = 1.0, worker: dict | None = None) -> dict:
     """Projected wall hours of the grid, without evaluations and with the paper's schedule: one
     run a worker in fp32, the 10-seed groups in fp32 (`grouped_factor`: their measured speed over
     one run's), and `best` = (mode, factor), the fastest mode measured; each of the `jobs`
-    workers at `sharing` times one worker's speed alone (measured with them all side by side)."""
+    workers at `sharing` times one worker's speed alone (measured with them all side by side).
+    Where `worker` holds a worker's measured costs (`bookkeeping_seconds`), every figure books
+    them too: what the grid's workers spend besides training and evaluating."""
     train, eval_untrained, eval_bound, eval_trained = grid_seconds(speeds, evaluation)
+    mode, factor = best or (f"fp32, --batch-seeds {SEEDS}", grouped_factor)
 
-    def hours(seconds: float) -> float:
+    def hours(seconds: float, seeds_per_worker: int, evaluations: bool) -> float:
+        if worker:
+            extra, flushing = bookkeeping_seconds(speeds, worker, seeds_per_worker, evaluations)
+            seconds = (seconds + extra) / (1.0 - flushing)
         return seconds / (jobs * sharing) / SECONDS_PER_HOUR
 
+    one, grouped = 1, SEEDS
+    best_seeds = SEEDS if "--batch-seeds" in mode else 1
     figures = {
-        "without_eval": hours(train),
-        "with_eval_untrained_policy": hours(train + eval_untrained),
-        "with_eval_time_limit_bound": hours(train + eval_bound),
-        f"batch_seeds_{SEEDS}_without_eval": hours(train / grouped_factor),
-        f"batch_seeds_{SEEDS}_with_eval_time_limit_bound": hours(train / grouped_factor + eval_bound),
-    }
-    mode, factor = best or (f"fp32, --batch-seeds {SEEDS}", grouped_factor)
-    figures.update({
+        "without_eval": hours(train, one, False),
+        "with_eval_untrained_policy": hours(train + eval_untrained, one, True),
+        "with_eval_time_limit_bound": hours(train + eval_bound, one, True),
+        f"batch_seeds_{SEEDS}_without_eval": hours(train / grouped_factor, grouped, False),
+        f"batch_seeds_{SEEDS}_with_eval_time_limit_bound": hours(train / grouped_factor + eval_bound, grouped, True),
         "best_mode": mode,
-        "best_without_eval": hours(train / factor),
-        "best_with_eval_untrained_policy": hours(train / factor + eval_untrained),
-        "best_with_eval_time_limit_bound": hours(train / factor + eval_bound),
-    })
+        "best_without_eval": hours(train / factor, best_seeds, False),
+        "best_with_eval_untrained_policy": hours(train / factor + eval_untrained, best_seeds, True),
+        "best_with_eval_time_limit_bound": hours(train / factor + eval_bound, best_seeds, True),
+    }
     if eval_trained is not None:
         figures.update({
-            "with_eval_trained_policies": hours(train + eval_trained),
-            f"batch_seeds_{SEEDS}_with_eval_trained_policies": hours(train / grouped_factor + eval_trained),
-            "best_with_eval_trained_policies": hours(train / factor + eval_trained),
+            "with_eval_trained_policies": hours(train + eval_trained, one, True),
+            f"batch_seeds_{SEEDS}_with_eval_trained_policies": hours(train / grouped_factor + eval_trained, grouped,
+                                                                      True),
+            "best_with_eval_trained_policies": hours(train / factor + eval_trained, best_seeds, True),
         })
     return figures
+
+
+def bookkeeping_seconds(speeds: dict[str, dict], worker: dict, seeds_per_worker: int,
+                        evaluations: bool) -> tuple[float, float]:
+    """What the grid's workers spend besides training and evaluating, from a worker's measured
+    costs (`igx.bench.worker_costs`, and `checkpoint_s`: one checkpoint's files, measured on the
+    trained policies): (seconds summed over the grid, the share of a worker's wall its metric
+    flushes take). Every run writes its checkpoints' files and records them, records each update
+    and (`evaluations`) each evaluation; every worker process starts and builds its group, one a
+    group of `seeds_per_worker` runs; each of a worker's runs flushes its metric rows at most once
+    every FLUSH_SECONDS of the worker's wall, the share `seeds_per_worker` flushes take. The
+    `igx run` slice (`igx.bench.summary.slice_projection`) books the same costs."""
+    from environments.minigrid.maps import MAPS
+    from igx.agents import spec
+    from igx.agents.config import frames_per_update
+    from igx.runs.sink import FLUSH_SECONDS
+
+    per_map = 0.0
+    for algo in speeds:
+        config = figure2_config(algo)
+        updates = -(-config["frames"] // frames_per_update(spec.get_algorithm(algo), config))
+        per_run = (checkpoints_per_run(config) * (worker["checkpoint_s"] + worker["checkpoint_record_s"])
+                   + updates * worker["update_record_s"]
+                   + (evaluations_per_run(config) * worker["evaluation_write_s"] if evaluations else 0.0))
+        per_map += SEEDS * per_run + SEEDS / seeds_per_worker * (worker["worker_start_s"] + worker["group_build_s"])
+    flushing = min(0.5, seeds_per_worker * worker["flush_write_s"] / FLUSH_SECONDS)  # a registry far too slow: capped
+    return len(MAPS) * per_map, flushing
 
 
 def evaluations_per_run(config: dict) -> int:
@@ -127,7 +160,7 @@ def grid_seconds(speeds: dict[str, dict], evaluation: dict) -> tuple[float, floa
     return train, eval_untrained, eval_bound, eval_trained
 
 
-def grid_facts(speeds: dict[str, dict], jobs: int, sharing: float = 1.0) -> dict:
+def grid_facts(speeds: dict[str, dict], jobs: int, sharing: float = 1.0, worker: dict | None = None) -> dict:
     from environments.minigrid.maps import MAPS
     from igx.agents.config import TRAINING_DEFAULTS
 
@@ -151,5 +184,10 @@ def grid_facts(speeds: dict[str, dict], jobs: int, sharing: float = 1.0) -> dict
             "for every algorithm alike; where the bench measured trained policies (trained_policies), the "
             f"fp32 {SEEDS}-seed speed is their run average over late_explore and open, for every map, and the "
             f"bf16 {SEEDS}-seed speed that times its measured ratio to the fp32 group on fresh policies",
+            "every figure books what the workers spend besides training and evaluating, at a worker's measured "
+            "costs: each run's checkpoint files and records, update records and (with evaluations) evaluation "
+            "records, each worker's start, its metric flushes"
+            if worker else "the workers' checkpoints, registry writes and starts are not booked (not measured)",
         ],
+        "bookkeeping": worker or {},
     }

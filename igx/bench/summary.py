@@ -262,9 +262,21 @@ def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, tr
     if costs:  # an evaluation as trained policies cost it, averaged over a run and the maps trained
         evaluation = {**evaluation, "trained_policies_s": sum(costs) / len(costs)}
     sharing = side_by_side_summary(results)["factor"] if jobs > 1 else 1.0
+    worker = grid_worker_costs(results, trained)
     return {"algorithms_fps": speeds,
-            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor, best, sharing),
-            "projection": projection.grid_facts(speeds, jobs, sharing)}
+            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor, best, sharing, worker),
+            "projection": projection.grid_facts(speeds, jobs, sharing, worker)}
+
+
+def grid_worker_costs(results: dict[str, dict], trained: dict) -> dict | None:
+    """A worker's measured costs with one checkpoint's files at the trained policies' run-average
+    cost (averaged over the maps trained), as the projection books them for every run; None
+    where either was not measured (the projection then books training and evaluation only)."""
+    worker = worker_costs_summary(results)
+    costs = [t["run_average_checkpoint_s"] for t in trained.values() if "run_average_checkpoint_s" in t]
+    if not worker or not costs:
+        return None
+    return {**worker, "checkpoint_s": sum(costs) / len(costs)}
 
 
 def versions() -> dict:

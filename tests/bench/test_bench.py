@@ -140,6 +140,32 @@ def test_projection_adds_up_runs_over_jobs():
         hours["without_eval"] + 720 / 2)
 
 
+def test_the_projection_books_the_workers_checkpoints_records_starts_and_flushes():
+    """What the grid's workers spend besides training and evaluating, added up by hand: the same
+    costs the `igx run` slice books (test_the_slice_books_the_workers_start_and_registry_writes)."""
+    from igx.agents.spec import figure2_ids
+    from igx.bench.projection import algorithm_speeds, grid_hours
+
+    one_hour = 2**20 / 3600.0
+    speeds = algorithm_speeds({"ppo": one_hour, "elf": one_hour}, figure2_ids())  # every run one hour
+    evaluation = {"max_steps": 162, "untrained_policy_s": 0.0, "time_limit_bound_s": 0.0}
+    worker = {"checkpoint_s": 0.5, "checkpoint_record_s": 0.1, "update_record_s": 0.001, "evaluation_write_s": 0.2,
+              "worker_start_s": 3.0, "group_build_s": 1.0, "flush_write_s": 0.01}
+    hours = grid_hours(speeds, evaluation, jobs=2, grouped_factor=1.0, worker=worker)
+    plain = grid_hours(speeds, evaluation, jobs=2, grouped_factor=1.0)
+    assert plain["batch_seeds_10_without_eval"] == pytest.approx(720 / 2)
+    # 8 maps x 10 seeds; 8 algorithms of 512 updates (52 checkpoints), ELF of 256 (26: 4,096 frames an update)
+    runs = 80 * (8 * (52 * 0.6 + 512 * 0.001) + 26 * 0.6 + 256 * 0.001)
+    grouped = (720 * 3600 + runs + 72 * 4.0) / (1 - 10 * 0.01 / 2)  # a start a group; ten runs flushing
+    assert hours["batch_seeds_10_without_eval"] == pytest.approx(grouped / 2 / 3600)
+    alone = (720 * 3600 + runs + 720 * 4.0) / (1 - 0.01 / 2)  # a start a run; one run flushing
+    assert hours["without_eval"] == pytest.approx(alone / 2 / 3600)
+    # with evaluations: 129 records a run more
+    evaluated = (720 * 3600 + runs + 720 * 129 * 0.2 + 72 * 4.0) / (1 - 10 * 0.01 / 2)
+    assert hours["batch_seeds_10_with_eval_time_limit_bound"] == pytest.approx(evaluated / 2 / 3600)
+    assert hours["best_without_eval"] == pytest.approx(hours["batch_seeds_10_without_eval"])
+
+
 def test_a_run_checkpoints_every_ten_updates_and_at_its_end():
     from igx.bench.projection import checkpoints_per_run, figure2_config
 
