@@ -161,9 +161,8 @@ def gradients_laid_out_as_parameters(network) -> None:
     `stacked.lay_out_for_stacking`): the fused CPU Adam walks a gradient in its parameter's
     memory order whatever the gradient's strides (`StackedAdam.step` says the same)."""
     for parameter in network.parameters():
-        grad = parameter.grad
-        if grad is not None and grad.stride() != parameter.stride():
-            parameter.grad = torch.empty_like(parameter).copy_(grad)
+        if parameter.grad is not None:
+            parameter.grad = stacked.laid_out_as(parameter.grad, parameter)
 
 
 def stacked_peer(trainers: list[Trainer], peer_name: str | None):

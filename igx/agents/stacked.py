@@ -41,6 +41,13 @@ def lay_out_for_stacking(network: nn.Module) -> None:
             module.weight = nn.Parameter(module.weight.detach().t().contiguous().t())
 
 
+def laid_out_as(tensor: torch.Tensor, parameter: torch.Tensor) -> torch.Tensor:
+    """`tensor` (of `parameter`'s shape) with `parameter`'s memory layout: itself where the strides
+    already agree, else a copy. The fused CPU Adam walks a parameter, its gradient and its
+    moments in the parameter's memory order whatever their own strides."""
+    return tensor if tensor.stride() == parameter.stride() else torch.empty_like(parameter).copy_(tensor)
+
+
 def to_stacked(name: str, tensors: list[torch.Tensor], transposed: set[str]) -> torch.Tensor:
     if name in transposed:
         return torch.stack([t.detach().t() for t in tensors])

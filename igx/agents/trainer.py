@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 import environments
-from igx.agents import spec
+from igx.agents import spec, stacked
 from igx.agents.diagnostics import rollout_stats
 from igx.agents.evaluate import EvalResult, evaluate
 from igx.agents.gae import compute_gae
@@ -224,8 +224,8 @@ def moments_laid_out_as_parameters(optimizer: torch.optim.Optimizer) -> None:
     would otherwise stack with a transposing copy at every update. Values do not change."""
     for parameter, state in optimizer.state.items():
         for key, value in state.items():
-            if isinstance(value, torch.Tensor) and value.shape == parameter.shape and value.stride() != parameter.stride():
-                state[key] = torch.empty_like(parameter).copy_(value)
+            if isinstance(value, torch.Tensor) and value.shape == parameter.shape:
+                state[key] = stacked.laid_out_as(value, parameter)
 
 
 def close_env(env) -> None:

@@ -56,14 +56,18 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
     train, eval_untrained, eval_bound, eval_trained = grid_seconds(speeds, evaluation)
     mode, factor = best or (f"fp32, --batch-seeds {SEEDS}", grouped_factor)
 
+    one, grouped = 1, SEEDS
+    best_seeds = SEEDS if "--batch-seeds" in mode else 1
+    # the bookkeeping of each way the figures run the grid, computed once
+    bookkeeping = {(seeds, evaluations): bookkeeping_seconds(speeds, worker, seeds, evaluations)
+                   for seeds in {one, grouped, best_seeds} for evaluations in (False, True)} if worker else {}
+
     def hours(seconds: float, seeds_per_worker: int, evaluations: bool) -> float:
         if worker:
-            extra, flushing = bookkeeping_seconds(speeds, worker, seeds_per_worker, evaluations)
+            extra, flushing = bookkeeping[seeds_per_worker, evaluations]
             seconds = (seconds + extra) / (1.0 - flushing)
         return seconds / (jobs * sharing) / SECONDS_PER_HOUR
 
-    one, grouped = 1, SEEDS
-    best_seeds = SEEDS if "--batch-seeds" in mode else 1
     figures = {
         "without_eval": hours(train, one, False),
         "with_eval_untrained_policy": hours(train + eval_untrained, one, True),
@@ -96,20 +100,24 @@ def bookkeeping_seconds(speeds: dict[str, dict], worker: dict, seeds_per_worker:
     every FLUSH_SECONDS of the worker's wall, the share `seeds_per_worker` flushes take. The
     `igx run` slice (`igx.bench.summary.slice_projection`) books the same costs."""
     from environments.minigrid.maps import MAPS
-    from igx.agents import spec
-    from igx.agents.config import frames_per_update
-    from igx.runs.sink import FLUSH_SECONDS
 
     per_map = 0.0
     for algo in speeds:
         config = figure2_config(algo)
-        updates = -(-config["frames"] // frames_per_update(spec.get_algorithm(algo), config))
         per_run = (checkpoints_per_run(config) * (worker["checkpoint_s"] + worker["checkpoint_record_s"])
-                   + updates * worker["update_record_s"]
+                   + updates_per_run(config) * worker["update_record_s"]
                    + (evaluations_per_run(config) * worker["evaluation_write_s"] if evaluations else 0.0))
         per_map += SEEDS * per_run + SEEDS / seeds_per_worker * (worker["worker_start_s"] + worker["group_build_s"])
-    flushing = min(0.5, seeds_per_worker * worker["flush_write_s"] / FLUSH_SECONDS)  # a registry far too slow: capped
+    flushing = min(0.5, flush_share(seeds_per_worker, worker["flush_write_s"]))  # a registry far too slow: capped
     return len(MAPS) * per_map, flushing
+
+
+def flush_share(runs: int, flush_write_s: float) -> float:
+    """The share of a worker's wall that `runs` runs' metric flushes take: each flushes at most
+    once every FLUSH_SECONDS (`igx.runs.sink`), each flush `flush_write_s`."""
+    from igx.runs.sink import FLUSH_SECONDS
+
+    return runs * flush_write_s / FLUSH_SECONDS
 
 
 def evaluations_per_run(config: dict) -> int:
@@ -120,14 +128,21 @@ def evaluations_per_run(config: dict) -> int:
     return len(evaluation_frames(config))
 
 
+def updates_per_run(config: dict) -> int:
+    """Updates a run of `config` takes: its frames in updates of `frames_per_update`, the last one
+    whole."""
+    from igx.agents import spec
+    from igx.agents.config import frames_per_update
+
+    return -(-config["frames"] // frames_per_update(spec.get_algorithm(config["algo"]), config))
+
+
 def checkpoints_per_run(config: dict) -> int:
     """Checkpoints a run of `config` writes: every CHECKPOINT_EVERY_UPDATES updates and at its
     end (`igx.agents.loop.after_update`), counted by the same rule."""
-    from igx.agents import spec
-    from igx.agents.config import CHECKPOINT_EVERY_UPDATES, frames_per_update
+    from igx.agents.config import CHECKPOINT_EVERY_UPDATES
 
-    step = frames_per_update(spec.get_algorithm(config["algo"]), config)
-    updates = -(-config["frames"] // step)
+    updates = updates_per_run(config)
     return updates // CHECKPOINT_EVERY_UPDATES + (updates % CHECKPOINT_EVERY_UPDATES != 0)
 
 

@@ -49,7 +49,7 @@ class Measurement:
     kind: str  # a name in igx.bench.measure.MEASUREMENTS
     params: dict
     title: str  # what the progress line says
-    side_by_side: bool = False  # one child per usable core, all at once (run_children_together)
+    side_by_side: tuple[int, ...] = ()  # the cores to run one child each on, all at once (run_children_together)
 
 
 def make_options(quick: bool, repeats: int | None, seconds: float | None, burn_in: int | None,
@@ -134,7 +134,7 @@ def side_by_side_groups(options: BenchOptions) -> list[Measurement]:
         return []
     group = training("ppo/igx_grouped_side_by_side", "ppo", GROUP_SEEDS, options,
                      f"PPO, igx, {GROUP_SEEDS} seeds together, {len(cores)} workers side by side (cores {cores})")
-    return [replace(group, side_by_side=True)]
+    return [replace(group, side_by_side=tuple(cores))]
 
 
 def trained_groups(options: BenchOptions) -> list[Measurement]:
@@ -181,7 +181,7 @@ def run_all(options: BenchOptions, progress: Callable[[str], None] = lambda _: N
         # a trained group first trains one run to 2^20 frames: minutes, more on a slow core
         timeout = 3600.0 if measurement.kind == "igx_trained_group" else 900.0
         if measurement.side_by_side:
-            cores = usable_cores()
+            cores = list(measurement.side_by_side)
             results[measurement.label] = {"cores": cores, "workers": run_children_together(
                 measurement, cores, timeout=timeout, isa=options.isa)}
         else:

@@ -190,9 +190,7 @@ def slice_projection(trained: dict, worker: dict | None = None) -> dict:
     run-average cost, every checkpoint's files, and where `worker` (`igx.bench.worker_costs`) is
     measured, the worker's start and its registry writes), to check against a measured run.
     (`--jobs 2` would split the ten seeds into two workers of five: another measurement.)"""
-    from igx.agents.config import TRAINING_DEFAULTS, frames_per_update
-    from igx.agents import spec
-    from igx.runs.sink import FLUSH_SECONDS
+    from igx.agents.config import TRAINING_DEFAULTS
 
     if "late_explore" not in trained:
         return {}
@@ -207,12 +205,12 @@ def slice_projection(trained: dict, worker: dict | None = None) -> dict:
     not_booked = "the worker's start and its registry writes (metric rows, heartbeats)"
     if worker:
         not_booked = "the `igx run` process's own start, and waits on the registry when other writes hold it"
-        updates = -(-frames // frames_per_update(spec.get_algorithm("ppo"), config))
-        flushes = (training_s + evaluation_s + checkpoint_s) / FLUSH_SECONDS  # at most one each period, each seed
+        busy = training_s + evaluation_s + checkpoint_s  # a flush at most once a period, each seed
         booked["start_s"] = worker["worker_start_s"] + worker["group_build_s"]
-        booked["registry_s"] = seeds * (evaluations * worker["evaluation_write_s"]
-                                        + checkpoints * worker["checkpoint_record_s"]
-                                        + updates * worker["update_record_s"]) + seeds * flushes * worker["flush_write_s"]
+        booked["registry_s"] = (seeds * (evaluations * worker["evaluation_write_s"]
+                                         + checkpoints * worker["checkpoint_record_s"]
+                                         + projection.updates_per_run(config) * worker["update_record_s"])
+                                + busy * projection.flush_share(seeds, worker["flush_write_s"]))
     return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds} --jobs 1", **booked,
             "projected_wall_s": sum(booked.values()), "not_booked": not_booked}
 
