@@ -146,6 +146,11 @@ class MinigridVecEnv:
 
     # -- several env sets stepped as one ---------------------------------------------------------------
 
+    @property
+    def join_key(self) -> str:
+        """Env sets of equal join keys can be stepped as one (`joining`): those of one map."""
+        return self.map_id
+
     @classmethod
     def joining(cls, parts: Sequence["MinigridVecEnv"]) -> "MinigridVecEnv":
         """An env set as large as `parts` together (one map), to step them all in one call: envs

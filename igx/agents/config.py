@@ -52,8 +52,11 @@ CHOICES = {"precision": ("fp32", "bf16")}
 # together"). Feed-forward families learn in one stacked pass (igx.agents.group); 10 seeds (the
 # paper's count) was the fastest in `igx bench`. ViZDoom's recurrent networks learn one seed after
 # another, so grouping them buys nothing and multiplies the engines in one process: one seed a worker.
-DEFAULT_BATCH_SEEDS = 10
+DEFAULT_BATCH_SEEDS = 20  # runs a worker trains together: docs/decisions.md "Runs of one algorithm on several maps train together"
 STACKED_FAMILIES = ("minigrid", "graph")
+# families whose environments all give the learner one observation and action space, hence one
+# network shape: their runs of one configuration but the map can learn in one stack
+SHARED_NETWORK_FAMILIES = ("minigrid",)
 CHECKPOINT_EVERY_UPDATES = 10  # and at stops and at the end: docs/decisions.md "Checkpoints"
 
 
@@ -250,7 +253,7 @@ def validate_recurrence(config: dict) -> None:
 
 
 def default_batch_for_env(env_id: str) -> int:
-    """Seeds of one group a worker takes together when the user did not say (--batch-seeds)."""
+    """Runs a worker takes together when the user did not say (--batch-seeds)."""
     import environments
 
     return DEFAULT_BATCH_SEEDS if environments.get_env_info(env_id).family in STACKED_FAMILIES else 1
@@ -280,6 +283,21 @@ def group_hash(config: dict) -> str:
     material = {k: v for k, v in config.items() if k != "seed"}
     text = json.dumps(material, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def batch_key(config: dict) -> str:
+    """What runs must share to train in one stack, in lockstep: their whole configuration but the
+    seed and, in a family whose maps share one network shape (Minigrid), but the map. The
+    results of a run do not depend on it: a run trains to the same bits alone, with its group's
+    other seeds and with other maps' runs (docs/decisions.md "Runs of one algorithm on several
+    maps train together")."""
+    import environments
+
+    material = {k: v for k, v in config.items() if k != "seed"}
+    family = environments.get_env_info(config["env"]).family
+    if family in SHARED_NETWORK_FAMILIES:
+        material["env"] = f"{family}:*"
+    return group_hash(material)
 
 
 def resolve(algo_id: str, env_id: str, family: str, overrides: dict[str, object]) -> Resolved:

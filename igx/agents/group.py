@@ -115,15 +115,16 @@ def drive_collections(collections: list, answer, envs: "GroupEnvs") -> list:
 
 
 class GroupEnvs:
-    """The env sets of a group's collections. The (S, N) collection steps them in one call where
-    the env type can join sets (`joining`/`join`/`split`, Minigrid), else one by one; while
-    joined, the state lives in the joined set and `release` hands it back (before any checkpoint).
+    """The env sets of a group's collections. The (S, N) collection steps them in as few calls as
+    the env type allows: sets of one join key (`joining`/`join`/`split`, `join_key`: Minigrid's
+    sets of one map) are joined into one set each, the others stepped one by one; while joined,
+    the state lives in the joined sets and `release` hands it back (before any checkpoint).
     Coroutine collections (recurrent networks) step their own sets."""
 
     def __init__(self, envs: list):
         self.envs = envs
-        self.joinable = len(envs) > 1 and hasattr(type(envs[0]), "joining") and len({type(e) for e in envs}) == 1
-        self.joined = None
+        self.parts = join_parts(envs)
+        self.joined: list | None = None
 
     def step(self, requests: dict) -> dict:
         """Coroutine requests: each env set stepped with its own actions."""
@@ -131,20 +132,61 @@ class GroupEnvs:
 
     def step_stacked(self, actions: np.ndarray) -> tuple:
         """Every env set stepped with its row of `actions` (S, N): the answers stacked (S, N, ...)."""
-        if self.joinable:
-            if self.joined is None:
-                self.joined = type(self.envs[0]).joining(self.envs)
-                self.joined.join(self.envs)
-            return by_seed(self.joined.step(actions.reshape(-1)), len(self.envs))
-        answers = [env.step(row) for env, row in zip(self.envs, actions)]
-        obs, reward, terminated, truncated, info = zip(*answers)
-        return (stack_rows(obs), np.stack(reward), np.stack(terminated), np.stack(truncated),
-                {"final_obs": stack_rows([i["final_obs"] for i in info]), "success": np.stack([i["success"] for i in info])})
+        if not self.parts:
+            return stack_answers([env.step(row) for env, row in zip(self.envs, actions)])
+        if self.joined is None:
+            self.joined = []
+            for part in self.parts:
+                sets = [self.envs[i] for i in part]
+                joined = type(sets[0]).joining(sets) if len(sets) > 1 else None
+                if joined is not None:
+                    joined.join(sets)
+                self.joined.append(joined)
+        answers = [by_seed(joined.step(actions[part].reshape(-1)), len(part)) if joined is not None
+                   else stack_answers([self.envs[part[0]].step(actions[part[0]])])
+                   for part, joined in zip(self.parts, self.joined)]
+        if len(answers) == 1:
+            return answers[0]
+        return in_seed_order(answers, [i for part in self.parts for i in part])
 
     def release(self) -> None:
         if self.joined is not None:
-            self.joined.split(self.envs)
+            for part, joined in zip(self.parts, self.joined):
+                if joined is not None:
+                    joined.split([self.envs[i] for i in part])
             self.joined = None
+
+
+def join_parts(envs: list) -> list[list[int]]:
+    """The env sets' indices in parts that can be stepped as one (equal type and `join_key`), in
+    the order of their first set; [] where no two sets can join (each steps alone)."""
+    if len(envs) < 2 or not hasattr(type(envs[0]), "joining"):
+        return []
+    parts: dict[tuple, list[int]] = {}
+    for index, env in enumerate(envs):
+        parts.setdefault((type(env), getattr(env, "join_key", None)), []).append(index)
+    return list(parts.values()) if any(len(part) > 1 for part in parts.values()) else []
+
+
+def stack_answers(answers: list[tuple]) -> tuple:
+    """Env sets' own step answers, (N, ...) arrays each, stacked (S, N, ...)."""
+    obs, reward, terminated, truncated, info = zip(*answers)
+    return (stack_rows(obs), np.stack(reward), np.stack(terminated), np.stack(truncated),
+            {"final_obs": stack_rows([i["final_obs"] for i in info]), "success": np.stack([i["success"] for i in info])})
+
+
+def in_seed_order(answers: list[tuple], order: list[int]) -> tuple:
+    """Parts' (S_part, N, ...) answers, whose sets are `order`, as one (S, N, ...) answer in the
+    group's seed order."""
+    where = np.argsort(order)
+
+    def joined(arrays: list[np.ndarray]) -> np.ndarray:
+        return np.concatenate(arrays)[where]
+
+    obs, reward, terminated, truncated, info = zip(*answers)
+    return ({k: joined([o[k] for o in obs]) for k in obs[0]}, joined(reward), joined(terminated), joined(truncated),
+            {"final_obs": {k: joined([i["final_obs"][k] for i in info]) for k in info[0]["final_obs"]},
+             "success": joined([i["success"] for i in info])})
 
 
 def by_seed(answer: tuple, seeds: int) -> tuple:

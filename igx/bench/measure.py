@@ -54,6 +54,12 @@ def igx_trained_group(**params) -> dict:
     return measure_trained_group(**params)
 
 
+def igx_trained_batch(**params) -> dict:
+    from igx.bench.trained import measure_trained_batch
+
+    return measure_trained_batch(**params)
+
+
 def igx_worker_costs(**params) -> dict:
     from igx.bench.worker_costs import measure_worker_costs
 
@@ -99,6 +105,7 @@ MEASUREMENTS: dict[str, Callable[..., dict]] = {
     "igx_profile": igx_profile,
     "igx_evaluation": igx_evaluation,
     "igx_trained_group": igx_trained_group,
+    "igx_trained_batch": igx_trained_batch,
     "igx_worker_costs": igx_worker_costs,
     "arithmetic": arithmetic,
     "sb3_training": sb3_training,

@@ -46,18 +46,20 @@ def algorithm_speeds(measured: dict[str, float], figure2: list[str],
 
 
 def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_factor: float,
-               best: tuple[str, float] | None = None, sharing: float = 1.0, worker: dict | None = None) -> dict:
+               best: tuple[str, float] | None = None, sharing: float = 1.0, worker: dict | None = None,
+               batch: int = SEEDS) -> dict:
     """Projected wall hours of the grid, without evaluations and with the paper's schedule: one
-    run a worker in fp32, the 10-seed groups in fp32 (`grouped_factor`: their measured speed over
-    one run's), and `best` = (mode, factor), the fastest mode measured; each of the `jobs`
-    workers at `sharing` times one worker's speed alone (measured with them all side by side).
-    Where `worker` holds a worker's measured costs (`bookkeeping_seconds`), every figure books
-    them too: what the grid's workers spend besides training and evaluating."""
+    run a worker in fp32, batches of `batch` runs a worker in fp32 (`grouped_factor`: their
+    measured speed over one run's; 20: one algorithm's runs on two maps), and `best` = (mode,
+    factor), the fastest mode measured; each of the `jobs` workers at `sharing` times one
+    worker's speed alone (measured with them all side by side). Where `worker` holds a worker's
+    measured costs (`bookkeeping_seconds`), every figure books them too: what the grid's workers
+    spend besides training and evaluating."""
     train, eval_untrained, eval_bound, eval_trained = grid_seconds(speeds, evaluation)
-    mode, factor = best or (f"fp32, --batch-seeds {SEEDS}", grouped_factor)
+    mode, factor = best or (f"fp32, --batch-seeds {batch}", grouped_factor)
 
-    one, grouped = 1, SEEDS
-    best_seeds = SEEDS if "--batch-seeds" in mode else 1
+    one, grouped = 1, batch
+    best_seeds = batch if "--batch-seeds" in mode else 1
     # the bookkeeping of each way the figures run the grid, computed once
     bookkeeping = {(seeds, evaluations): bookkeeping_seconds(speeds, worker, seeds, evaluations)
                    for seeds in {one, grouped, best_seeds} for evaluations in (False, True)} if worker else {}
@@ -72,8 +74,8 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
         "without_eval": hours(train, one, False),
         "with_eval_untrained_policy": hours(train + eval_untrained, one, True),
         "with_eval_time_limit_bound": hours(train + eval_bound, one, True),
-        f"batch_seeds_{SEEDS}_without_eval": hours(train / grouped_factor, grouped, False),
-        f"batch_seeds_{SEEDS}_with_eval_time_limit_bound": hours(train / grouped_factor + eval_bound, grouped, True),
+        f"batch_seeds_{batch}_without_eval": hours(train / grouped_factor, grouped, False),
+        f"batch_seeds_{batch}_with_eval_time_limit_bound": hours(train / grouped_factor + eval_bound, grouped, True),
         "best_mode": mode,
         "best_without_eval": hours(train / factor, best_seeds, False),
         "best_with_eval_untrained_policy": hours(train / factor + eval_untrained, best_seeds, True),
@@ -82,7 +84,7 @@ def grid_hours(speeds: dict[str, dict], evaluation: dict, jobs: int, grouped_fac
     if eval_trained is not None:
         figures.update({
             "with_eval_trained_policies": hours(train + eval_trained, one, True),
-            f"batch_seeds_{SEEDS}_with_eval_trained_policies": hours(train / grouped_factor + eval_trained, grouped,
+            f"batch_seeds_{batch}_with_eval_trained_policies": hours(train / grouped_factor + eval_trained, grouped,
                                                                       True),
             "best_with_eval_trained_policies": hours(train / factor + eval_trained, best_seeds, True),
         })
@@ -96,7 +98,7 @@ def bookkeeping_seconds(speeds: dict[str, dict], worker: dict, seeds_per_worker:
     trained policies): (seconds summed over the grid, the share of a worker's wall its metric
     flushes take). Every run writes its checkpoints' files and records them, records each update
     and (`evaluations`) each evaluation; every worker process starts and builds its group, one a
-    group of `seeds_per_worker` runs; each of a worker's runs flushes its metric rows at most once
+    batch of `seeds_per_worker` runs; each of a worker's runs flushes its metric rows at most once
     every FLUSH_SECONDS of the worker's wall, the share `seeds_per_worker` flushes take. The
     `igx run` slice (`igx.bench.summary.slice_projection`) books the same costs."""
     from environments.minigrid.maps import MAPS
@@ -175,7 +177,10 @@ def grid_seconds(speeds: dict[str, dict], evaluation: dict) -> tuple[float, floa
     return train, eval_untrained, eval_bound, eval_trained
 
 
-def grid_facts(speeds: dict[str, dict], jobs: int, sharing: float = 1.0, worker: dict | None = None) -> dict:
+def grid_facts(speeds: dict[str, dict], jobs: int, sharing: float = 1.0, worker: dict | None = None,
+               batch: int = SEEDS, batch_measured: str | None = None) -> dict:
+    """The grid's facts and the projection's assumptions; `batch`: runs a worker of the batched
+    figures, `batch_measured`: what measured its speed (None: the 10-seed groups')."""
     from environments.minigrid.maps import MAPS
     from igx.agents.config import TRAINING_DEFAULTS
 
@@ -184,7 +189,7 @@ def grid_facts(speeds: dict[str, dict], jobs: int, sharing: float = 1.0, worker:
         "runs": len(MAPS) * len(speeds) * SEEDS, "frames_per_run": int(TRAINING_DEFAULTS["frames"]),
         "eval_every": int(TRAINING_DEFAULTS["eval_every"]), "eval_episodes": int(TRAINING_DEFAULTS["eval_episodes"]),
         "evaluations_per_run": {algo: evaluations_per_run(figure2_config(algo)) for algo in speeds},
-        "jobs": jobs, "sharing_factor": sharing,
+        "jobs": jobs, "sharing_factor": sharing, "batch": batch,
         "assumptions": [
             "every map trains at late_explore's measured frames/s",
             f"--jobs {jobs} workers, one core and one torch thread each (an otherwise idle machine), each at "
@@ -194,11 +199,15 @@ def grid_facts(speeds: dict[str, dict], jobs: int, sharing: float = 1.0, worker:
             "'time_limit_bound' every episode running to the map's time limit (the costliest possible); "
             "a trained policy lies between; 'trained_policies' the cost measured on the bench's trained "
             "policies (late_explore and open, averaged over a run), for every map",
-            f"batch_seeds_{SEEDS} and best: training time scaled by the measured speed of {SEEDS} PPO seeds "
-            "trained together in one process (best: the fastest precision measured) relative to one fp32 run, "
-            "for every algorithm alike; where the bench measured trained policies (trained_policies), the "
-            f"fp32 {SEEDS}-seed speed is their run average over late_explore and open, for every map, and the "
-            f"bf16 {SEEDS}-seed speed that times its measured ratio to the fp32 group on fresh policies",
+            f"batch_seeds_{batch} and best: training time scaled by the measured speed of a worker's batch of "
+            f"{batch} PPO runs trained together in one process (best: the fastest precision measured) relative "
+            "to one fp32 run, for every algorithm alike; "
+            + (f"the fp32 batch's speed is the run average of {batch_measured}, for every map"
+               if batch_measured else
+               f"where the bench measured trained policies (trained_policies), the fp32 {SEEDS}-seed speed is "
+               "their run average over late_explore and open, for every map")
+            + f"; the bf16 batch's speed is that times the bf16 {SEEDS}-seed group's measured ratio to the fp32 "
+            "group's on fresh policies",
             "every figure books what the workers spend besides training and evaluating, at a worker's measured "
             "costs: each run's checkpoint files and records, update records and (with evaluations) evaluation "
             "records, each worker's start, its metric flushes"

@@ -115,7 +115,7 @@ def projection_section(summary: dict) -> list[str]:
         f"{hours['with_eval_untrained_policy']:.1f} h (initial-network cost) to "
         f"{hours['with_eval_time_limit_bound']:.1f} h (time-limit bound)",
     ]
-    seeds = facts["seeds"]
+    seeds = facts.get("batch", facts["seeds"])
     lines.append(f"  with --batch-seeds {seeds}: {hours[f'batch_seeds_{seeds}_without_eval']:.1f} h without evaluation, "
                  f"{hours[f'batch_seeds_{seeds}_with_eval_time_limit_bound']:.1f} h with it (time-limit bound)")
     lines.append(f"  best mode measured ({hours['best_mode']}): {hours['best_without_eval']:.1f} h without evaluation, "
@@ -163,6 +163,12 @@ def trained_section(summary: dict) -> list[str]:
         lines.append(f"  {env_id:<14} over a run: {average['distinct_inputs']:,.0f} frames/s "
                      f"({average['acting_every_row']:,.0f} without the acting table, {average['every_row']:,.0f} "
                      f"with neither), {entry['seeds']} seeds")
+    batch = summary.get("trained_batch")
+    if batch:
+        at = ", ".join(f"{p['frames']:,}: {p['fps']:,.0f} ({p['over_the_maps_groups']:.2f}x)" for p in batch["points"])
+        lines.append(f"  {' + '.join(batch['env_ids'])} as one batch of {batch['runs']} runs (a grid worker's): {at}; "
+                     f"over a run {batch['run_average_fps']:,.0f} frames/s, "
+                     f"{batch['run_average_over_the_maps_groups']:.2f}x the maps' own groups")
     cut = summary.get("slice_projection") or {}
     if cut:
         extra = (f" + {cut['start_s']:.1f} s the worker's start + {cut['registry_s']:.1f} s registry writes"

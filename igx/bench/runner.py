@@ -11,6 +11,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Callable
@@ -25,6 +26,8 @@ ENV_NS = (16, 256)
 # whose policies see the most and the fewest distinct views; --quick: a few updates, to run the path.
 TRAINED_ENVS = ("late_explore", "open")
 TRAINED_FRAMES = {True: [2**13], False: [2**18, 2**19, 2**20]}
+TRAINED_BATCH = "trained_batch"  # the label of the trained groups' batch (not a "trained/" map)
+STATES_DIR = "<the run's own temporary directory>"  # replaced by run_all: where trained states pass
 
 
 @dataclass(frozen=True)
@@ -138,14 +141,24 @@ def side_by_side_groups(options: BenchOptions) -> list[Measurement]:
 
 
 def trained_groups(options: BenchOptions) -> list[Measurement]:
+    """Each of TRAINED_ENVS' groups trained and timed at its points (their states saved into the
+    run's STATES_DIR), then all of them as one batch at the same points, as a grid's worker
+    trains one algorithm's runs on two maps (`igx.agents.config.DEFAULT_BATCH_SEEDS`)."""
     points = TRAINED_FRAMES[options.quick]
     seeds = 2 if options.quick else GROUP_SEEDS
-    return [Measurement(f"trained/{env_id}", "igx_trained_group",
-                        {"algo": "ppo", "env_id": env_id, "seeds": seeds, "frames_points": points,
-                         "seconds": options.seconds, "repeats": options.repeats},
-                        f"PPO, igx, {seeds} seeds together on {env_id}, policies trained to "
-                        f"{', '.join(str(p) for p in points)} frames (each distinct-input lever on and off)")
-            for env_id in TRAINED_ENVS]
+    shown = ", ".join(str(p) for p in points)
+    groups = [Measurement(f"trained/{env_id}", "igx_trained_group",
+                          {"algo": "ppo", "env_id": env_id, "seeds": seeds, "frames_points": points,
+                           "seconds": options.seconds, "repeats": options.repeats, "states_dir": STATES_DIR},
+                          f"PPO, igx, {seeds} seeds together on {env_id}, policies trained to "
+                          f"{shown} frames (each distinct-input lever on and off)")
+              for env_id in TRAINED_ENVS]
+    batch = Measurement(TRAINED_BATCH, "igx_trained_batch",
+                        {"algo": "ppo", "env_ids": list(TRAINED_ENVS), "seeds": seeds, "frames_points": points,
+                         "seconds": options.seconds, "repeats": options.repeats, "states_dir": STATES_DIR},
+                        f"PPO, igx, the {len(TRAINED_ENVS)} trained groups as one batch of "
+                        f"{seeds * len(TRAINED_ENVS)} runs, at {shown} frames")
+    return [*groups, batch]
 
 
 def child_environment(isa: str = "native") -> dict[str, str]:
@@ -176,16 +189,19 @@ def run_all(options: BenchOptions, progress: Callable[[str], None] = lambda _: N
     """Every planned measurement's result, by label, measured one after another."""
     results = {}
     measurements = plan(options)
-    for index, measurement in enumerate(measurements, start=1):
-        progress(f"[{index}/{len(measurements)}] {measurement.title}")
-        # a trained group first trains one run to 2^20 frames: minutes, more on a slow core
-        timeout = 3600.0 if measurement.kind == "igx_trained_group" else 900.0
-        if measurement.side_by_side:
-            cores = list(measurement.side_by_side)
-            results[measurement.label] = {"cores": cores, "workers": run_children_together(
-                measurement, cores, timeout=timeout, isa=options.isa)}
-        else:
-            results[measurement.label] = run_child(measurement, options.core, timeout=timeout, isa=options.isa)
+    with tempfile.TemporaryDirectory(prefix="igx-bench-") as states_dir:
+        for index, measurement in enumerate(measurements, start=1):
+            progress(f"[{index}/{len(measurements)}] {measurement.title}")
+            if measurement.params.get("states_dir") == STATES_DIR:
+                measurement = replace(measurement, params={**measurement.params, "states_dir": states_dir})
+            # a trained group first trains one run to 2^20 frames: minutes, more on a slow core
+            timeout = 3600.0 if measurement.kind == "igx_trained_group" else 900.0
+            if measurement.side_by_side:
+                cores = list(measurement.side_by_side)
+                results[measurement.label] = {"cores": cores, "workers": run_children_together(
+                    measurement, cores, timeout=timeout, isa=options.isa)}
+            else:
+                results[measurement.label] = run_child(measurement, options.core, timeout=timeout, isa=options.isa)
     return results
 
 

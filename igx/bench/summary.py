@@ -155,6 +155,33 @@ def trained_summary(results: dict[str, dict]) -> dict:
     return summary
 
 
+def trained_batch_summary(results: dict[str, dict]) -> dict | None:
+    """The trained groups as one batch (`igx.bench.trained.measure_trained_batch`): its frames/s at
+    each point, each against the maps' own groups' mean there, and over a run; None where the
+    bench did not measure it."""
+    from igx.agents.config import TRAINING_DEFAULTS
+    from igx.bench.runner import TRAINED_BATCH
+    from igx.bench.trained import run_average
+
+    result = results.get(TRAINED_BATCH)
+    if result is None:
+        return None
+    frames = int(TRAINING_DEFAULTS["frames"])
+    groups = {env: results[f"trained/{env}"] for env in result["env_ids"]}
+
+    def groups_at(index: int) -> float:
+        return sum(g["points"][index]["distinct_inputs"]["median"] for g in groups.values()) / len(groups)
+
+    points = [{"frames": p["frames"], "fps": p["distinct_inputs"]["median"],
+               "over_the_maps_groups": finite_ratio(p["distinct_inputs"]["median"], groups_at(index))}
+              for index, p in enumerate(result["points"])]
+    average = run_average(result["points"], frames)
+    maps_average = sum(run_average(g["points"], frames) for g in groups.values()) / len(groups)
+    return {"env_ids": result["env_ids"], "runs": result["runs"], "seeds_per_map": result["seeds_per_map"],
+            "points": points, "run_average_fps": average,
+            "run_average_over_the_maps_groups": finite_ratio(average, maps_average)}
+
+
 def point_arithmetic(point: dict, peak_gflops: float | None) -> dict:
     """A trained point's counted arithmetic against this core's product peak (`igx.bench.arithmetic`)."""
     if "arithmetic" not in point or not peak_gflops:
@@ -237,33 +264,45 @@ def side_by_side_summary(results: dict[str, dict]) -> dict:
             "peak_rss_mb": [worker["process"]["peak_rss_mb"] for worker in together["workers"]]}
 
 
-def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, trained: dict) -> dict:
+def projection_summary(results: dict[str, dict], evaluation: dict, jobs: int, trained: dict,
+                       batch: dict | None = None) -> dict:
+    """The grid's projected hours. The batched figures take a worker's default batch
+    (`DEFAULT_BATCH_SEEDS` runs: one algorithm's runs on two maps) at the trained batch's
+    run-average speed (`batch`), or, where that was not measured, the 10-seed groups' (trained
+    policies' run average, else the fresh group's)."""
+    from igx.agents.config import DEFAULT_BATCH_SEEDS
     from igx.agents.spec import figure2_ids
 
     speeds = projection.algorithm_speeds(measured_algorithm_speeds(results), figure2_ids(),
                                          relative=relative_algorithms(results))
     one_run = fps(results["ppo/igx"])
     fresh_grouped = grouped = fps(results["ppo/igx_grouped"])
+    runs, measured_by = GROUP_SEEDS, None
     if trained:  # the group's speed over a whole run, from trained policies' rollouts
         grouped = sum(t["run_average_fps"]["distinct_inputs"] for t in trained.values()) / len(trained)
+    if batch:  # a worker's batch as the grid's workers train it, over a whole run
+        grouped, runs = batch["run_average_fps"], DEFAULT_BATCH_SEEDS
+        measured_by = (f"the bench's trained {' and '.join(batch['env_ids'])} groups as one batch of "
+                       f"{batch['runs']} runs")
     modes = {"fp32, one run a worker": 1.0,
-             f"fp32, --batch-seeds {GROUP_SEEDS}": finite_ratio(grouped, one_run)}
+             f"fp32, --batch-seeds {runs}": finite_ratio(grouped, one_run)}
     if "ppo/igx_grouped_bf16" in results:
         modes["bf16, one run a worker"] = finite_ratio(fps(results["ppo/igx_bf16"]), one_run)
         # measured on fresh policies, as fp32's fresh group: over a run, bf16's group keeps its
         # ratio to fp32's (the trained policies are measured in fp32 only)
         bf16_over_fp32 = finite_ratio(fps(results["ppo/igx_grouped_bf16"]), fresh_grouped)
-        modes[f"bf16, --batch-seeds {GROUP_SEEDS}"] = bf16_over_fp32 * finite_ratio(grouped, one_run)
+        modes[f"bf16, --batch-seeds {runs}"] = bf16_over_fp32 * finite_ratio(grouped, one_run)
     best = max(modes.items(), key=lambda item: item[1])
-    grouped_factor = modes[f"fp32, --batch-seeds {GROUP_SEEDS}"]
+    grouped_factor = modes[f"fp32, --batch-seeds {runs}"]
     costs = [t["run_average_evaluation_s"] for t in trained.values() if "run_average_evaluation_s" in t]
     if costs:  # an evaluation as trained policies cost it, averaged over a run and the maps trained
         evaluation = {**evaluation, "trained_policies_s": sum(costs) / len(costs)}
     sharing = side_by_side_summary(results)["factor"] if jobs > 1 else 1.0
     worker = grid_worker_costs(results, trained)
     return {"algorithms_fps": speeds,
-            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor, best, sharing, worker),
-            "projection": projection.grid_facts(speeds, jobs, sharing, worker)}
+            "projection_hours": projection.grid_hours(speeds, evaluation, jobs, grouped_factor, best, sharing, worker,
+                                                      batch=runs),
+            "projection": projection.grid_facts(speeds, jobs, sharing, worker, batch=runs, batch_measured=measured_by)}
 
 
 def grid_worker_costs(results: dict[str, dict], trained: dict) -> dict | None:
@@ -312,6 +351,7 @@ def threads(options: BenchOptions, results: dict[str, dict]) -> dict:
 def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
     evaluation = evaluation_summary(results["evaluation"])
     trained = trained_summary(results)
+    batch = trained_batch_summary(results)
     alone = {label: r for label, r in results.items() if "process" in r}  # one child each
     return {
         **training_comparisons(results),
@@ -323,9 +363,10 @@ def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
         "side_by_side": side_by_side_summary(results),
         "evaluation": evaluation,
         "trained_policies": trained,
+        "trained_batch": batch,
         "worker_costs": worker_costs_summary(results),
         "slice_projection": slice_projection(trained, results.get("worker_costs")),
-        **projection_summary(results, evaluation, jobs=len(usable_cores()), trained=trained),
+        **projection_summary(results, evaluation, jobs=len(usable_cores()), trained=trained, batch=batch),
         "precision": precision_summary(options),
         "versions": versions(),
         "threads": threads(options, alone),

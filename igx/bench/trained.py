@@ -100,10 +100,13 @@ def checkpoint_seconds(trainer, repeats: int = 3) -> list[float]:
 
 
 def measure_trained_group(algo: str, env_id: str, seeds: int, frames_points: list[int], seconds: float,
-                          repeats: int, precision: str = "fp32", budget: int | None = None) -> dict:
+                          repeats: int, precision: str = "fp32", budget: int | None = None,
+                          states_dir: str | None = None) -> dict:
     """Frames/s of a `seeds`-seed group at frame 0 and at each of `frames_points` of its own
     training (in each of MODES), and the training it took to get there.
-    `budget`: the trained group's frame budget (default the paper's; its last point is its end)."""
+    `budget`: the trained group's frame budget (default the paper's; its last point is its end).
+    `states_dir`: where each point's trained states are saved (`states_path`) for
+    `measure_trained_batch`."""
     trained = build_trainers(algo, seeds, precision, env_id, frames=budget)
     points, training_s = [], 0.0
     for target in (0, *frames_points):
@@ -111,9 +114,35 @@ def measure_trained_group(algo: str, env_id: str, seeds: int, frames_points: lis
         while trained[0].frames < target:
             lockstep_update(trained)
         training_s += time.perf_counter() - start
+        if states_dir is not None:
+            torch.save([trainer.state_dict() for trainer in trained], states_path(states_dir, env_id, target))
         points.append(measure_point(trained, algo, env_id, seconds, repeats, precision))
     return {"algo": algo, "env_id": env_id, "seeds": seeds, "precision": precision, "points": points,
             "training_group_s": training_s, "gemm_peak_gflops": gemm_peak_gflops()}
+
+
+def states_path(states_dir: str, env_id: str, frames: int) -> Path:
+    return Path(states_dir) / f"{env_id}-{frames}.pt"
+
+
+def measure_trained_batch(algo: str, env_ids: list[str], seeds: int, frames_points: list[int], seconds: float,
+                          repeats: int, states_dir: str, precision: str = "fp32") -> dict:
+    """Frames/s of one batch of every map's trained group together, as a grid's worker trains
+    one algorithm's runs on several maps (`igx.agents.config.batch_key`), at frame 0 and each of
+    `frames_points`: the states `measure_trained_group` saved there, each run continuing exactly
+    where its own group was (networks, Adam, environments, generators)."""
+    points = []
+    for target in (0, *frames_points):
+        batch = []
+        for env_id in env_ids:
+            group = build_trainers(algo, seeds, precision, env_id, frames=target + 2**30)
+            for trainer, state in zip(group, torch.load(states_path(states_dir, env_id, target), weights_only=False)):
+                trainer.load_state_dict(state)
+            batch += group
+        points.append({"frames": target, "distinct_inputs": timed_windows(lambda: lockstep_update(batch), seconds, repeats)})
+        for trainer in batch:
+            trainer.close()
+    return {"algo": algo, "env_ids": env_ids, "seeds_per_map": seeds, "runs": seeds * len(env_ids), "points": points}
 
 
 def run_average(points: list[dict], frames: int, mode: str = "distinct_inputs") -> float:

@@ -25,8 +25,9 @@ JOBS_OPTION = typer.Option(None, "--jobs", "-j", help="Worker processes (default
 THREADS_OPTION = typer.Option(1, "--threads-per-run", help="torch threads per worker process.")
 BATCH_SEEDS_OPTION = typer.Option(
     None, "--batch-seeds",
-    help="Seeds of one group a worker trains together, in one stacked pass (results do not change). "
-         "Default: 10 for Minigrid and the graph examples, 1 for ViZDoom; fewer when --jobs would idle.")
+    help="Runs a worker trains together, in one stacked pass (results do not change): seeds of one "
+         "configuration, and on Minigrid one configuration's runs on several maps. "
+         "Default: 20 for Minigrid and the graph examples, 1 for ViZDoom; fewer when --jobs would idle.")
 PROGRESS_EVERY_OPTION = typer.Option(
     None, "--progress-every", metavar="SECONDS",
     help=f"When stderr is no terminal (nohup, slurm, a redirect): every SECONDS, one plain line"

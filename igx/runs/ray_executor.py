@@ -85,19 +85,21 @@ def _close_run_log(run_id: str) -> None:
 
 
 def batches_of(registry, run_ids: list[str], batch_seeds: int, auto_batch: bool = False) -> list[list[str]]:
-    """Runs cut into batches of up to `batch_seeds` runs of one group, in the given order
+    """Runs cut into batches of up to `batch_seeds` runs that train in one stack (of one batch
+    key: one group, or on Minigrid one algorithm's groups on several maps), in the given order
     (`auto_batch`: the default size, lowered per environment family as local workers do)."""
-    from igx.agents.config import default_batch_for_env
+    from igx.agents.config import batch_key, default_batch_for_env
 
-    by_group: dict[str, list[str]] = {}
+    by_key: dict[str, list[str]] = {}
     envs: dict[str, str] = {}
     for run_id in run_ids:
         run = registry.get(run_id)
-        by_group.setdefault(run.group, []).append(run_id)
-        envs[run.group] = run.env
+        key = batch_key(run.config)
+        by_key.setdefault(key, []).append(run_id)
+        envs[key] = run.env
     batches = []
-    for group, ids in by_group.items():
-        size = min(batch_seeds, default_batch_for_env(envs[group])) if auto_batch else batch_seeds
+    for key, ids in by_key.items():
+        size = min(batch_seeds, default_batch_for_env(envs[key])) if auto_batch else batch_seeds
         batches += [ids[i : i + size] for i in range(0, len(ids), size)]
     return batches
 

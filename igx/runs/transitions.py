@@ -1,6 +1,7 @@
 """Claims and status changes of runs: a worker's claim, a run's end, requeue, stop and lost.
 
-A claim hands a worker queued runs of one group with a fresh claim token (`claims.py` carries it
+A claim hands a worker queued runs of one group (or of several groups that train in one stack:
+`batch_mates`) with a fresh claim token (`claims.py` carries it
 on every write); `check_claim` is the fence each write for a running run goes through. A run's
 status moves here: claimed (running), ended (`set_status`), queued again (`requeue`), asked to
 stop, cancelled before it started, or written down as lost once its owner is gone. The one other
@@ -53,11 +54,14 @@ class StatusTransitions:
         group: str | None = None,
         limit: int = 1,
         limit_for_env: Callable[[str], int] | None = None,
+        batch_key: Callable[[dict], str] | None = None,
     ) -> list[Run]:
         """Atomically take up to `limit` queued runs of one group (the oldest queued run's group
         unless `group` says which), optionally only among `run_ids`; ordered by seed.
         `limit_for_env` lowers the limit by the group's environment (ViZDoom trains one seed a
-        process by default)."""
+        process by default). With `batch_key` (a configuration's key: runs of equal keys train
+        in one stack), runs of other groups of the chosen group's key fill the claim after the
+        chosen group's own, group by group in the order they were queued."""
 
         def take(conn: Connection) -> list[Run]:
             queued = runs.c.status == "queued"
@@ -74,8 +78,12 @@ class StatusTransitions:
             if limit_for_env is not None:
                 env = conn.execute(sa.select(runs.c.env).where(runs.c.group_hash == chosen_group).limit(1)).scalar()
                 size = max(1, min(limit, limit_for_env(env)))
-            seeds = sa.select(runs.c.id).where(queued, runs.c.group_hash == chosen_group)
-            seeds = seeds.order_by(runs.c.seed, runs.c.id).limit(size)
+            groups = [chosen_group]
+            if batch_key is not None and size > 1:
+                groups = batch_mates(conn, queued, chosen_group, batch_key)
+            first = sa.case((runs.c.group_hash == chosen_group, 0), else_=1)
+            seeds = sa.select(runs.c.id).where(queued, runs.c.group_hash.in_(groups))
+            seeds = seeds.order_by(first, runs.c.created_at, runs.c.group_hash, runs.c.seed, runs.c.id).limit(size)
             # SKIP LOCKED lets PostgreSQL workers pass each other; SQLite ignores it, and its
             # BEGIN IMMEDIATE already makes this whole transaction the only writer
             ids = list(conn.execute(seeds.with_for_update(skip_locked=True)).scalars())
@@ -194,6 +202,21 @@ class StatusTransitions:
             return []  # `ls` on a read-only registry still shows them lost (effective status)
 
 
+def batch_mates(conn: Connection, queued: sa.ColumnElement, chosen_group: str,
+                batch_key: Callable[[dict], str]) -> list[str]:
+    """The groups with queued runs (of `queued`) whose configuration has `chosen_group`'s batch
+    key, `chosen_group` included: only one algorithm's groups can share a key, so only those
+    configurations are read."""
+    algo = conn.execute(sa.select(runs.c.algo).where(runs.c.group_hash == chosen_group).limit(1)).scalar()
+    rows = conn.execute(sa.select(runs.c.group_hash, runs.c.config_json).where(queued, runs.c.algo == algo)
+                        .order_by(runs.c.created_at, runs.c.id))
+    configs: dict[str, dict] = {}
+    for group_hash, config in rows:
+        configs.setdefault(group_hash, config)
+    key = batch_key(configs[chosen_group]) if chosen_group in configs else None
+    return [chosen_group, *(g for g, config in configs.items() if g != chosen_group and batch_key(config) == key)]
+
+
 def _mark_claimed(conn: Connection, ids: list[str], worker: WorkerIdentity) -> list[Run]:
     now = database_now(conn)
     conn.execute(
@@ -205,8 +228,8 @@ def _mark_claimed(conn: Connection, ids: list[str], worker: WorkerIdentity) -> l
     )
     message = f"claimed by {worker.host} pid {worker.pid}"
     add_events(conn, [event_row(run_id, "running", now, message) for run_id in ids])
-    claimed = select_runs(conn, runs.c.id.in_(ids))
-    return [run_from_row(row) for row in sorted(claimed, key=lambda r: (r["seed"], r["id"]))]
+    claimed = {row["id"]: row for row in select_runs(conn, runs.c.id.in_(ids))}
+    return [run_from_row(claimed[run_id]) for run_id in ids]  # in the claim's order: group, then seed
 
 
 def _persist_lost(conn: Connection, lost: list[RowMapping], now: datetime) -> list[str]:

@@ -102,7 +102,8 @@ def run_logger(run_id: str, path) -> logging.Logger:
 
 
 def train_claimed_group(registry, runs, worker, flag: StopFlag) -> int:
-    """Train the runs one claim took (seeds of one group) in lockstep; returns their exit code.
+    """Train the runs one claim took (seeds of one group, or of groups of one batch key) in
+    lockstep; returns their exit code.
 
     Every write goes through the group's claims (`ClaimedRegistry`): a run whose claim is gone
     (requeued, taken over, deleted) leaves the group at the next update boundary, and nothing more
@@ -217,13 +218,14 @@ def claim_and_train(registry, worker, allowed: list[str] | None, batch_seeds: in
                     auto_batch: bool = False) -> int:
     """Claim groups of runs until none is left (or a stop); a failing group is recorded and we
     go on."""
-    from igx.agents.config import default_batch_for_env
+    from igx.agents.config import batch_key, default_batch_for_env
     from igx.errors import RegistryError
 
     exit_code = EXIT_OK
     limit_for_env = default_batch_for_env if auto_batch else None
     while not flag():
-        runs = registry.claim(worker, run_ids=allowed, limit=batch_seeds, limit_for_env=limit_for_env)
+        runs = registry.claim(worker, run_ids=allowed, limit=batch_seeds, limit_for_env=limit_for_env,
+                              batch_key=batch_key)
         if not runs:
             break
         try:

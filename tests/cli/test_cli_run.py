@@ -120,6 +120,30 @@ def test_seeds_train_together_by_default_and_bf16_is_a_group_of_its_own(igx_home
     assert sorted(sorted(set(p)) for p in groups.values()) == [["bf16"], ["fp32"]]
 
 
+def test_one_worker_trains_one_configuration_on_two_maps_and_each_run_as_alone(igx_home, tmp_path, monkeypatch):
+    """`igx run` over two Minigrid maps with one job: one worker claims all four runs (one batch
+    key), and every run's evaluations equal those of the same run trained one by one."""
+    base = ("run", "--algo", "ppo", "--env", "late_explore", "--env", "open", "--seeds", "2", "--frames", "4096",
+            "--eval-every", "2048", *SMALL, "--jobs", "1")
+
+    def evaluations_by_run() -> dict:  # evaluations, and every training metric's summary (losses too)
+        shown = {(r["env"], r["seed"]): igx_json("show", r["id"], "--json") for r in igx_json("ls", "--json")}
+        return {key: ([(e["frames"], e["return_mean"], e["episode_length_mean"]) for e in run["evaluations"]],
+                      run["metrics"]) for key, run in shown.items()}
+
+    assert igx(*base).exit_code == 0
+    runs = igx_json("ls", "--json")
+    # one claim: one worker, one start for all four
+    assert len(runs) == 4 and len({r["group"] for r in runs}) == 2
+    assert len({r["pid"] for r in runs}) == 1 and len({r["started_at"] for r in runs}) == 1
+    together = evaluations_by_run()
+    monkeypatch.setenv("IGX_HOME", str(tmp_path / "alone"))
+    assert igx(*base, "--batch-seeds", "1").exit_code == 0
+    assert len({r["started_at"] for r in igx_json("ls", "--json")}) == 4  # really one by one
+    assert evaluations_by_run() == together
+    assert together[("open", 0)][1] != together[("late_explore", 0)][1]  # the maps' runs differ
+
+
 def test_batch_size_rule():
     from types import SimpleNamespace
 
@@ -127,8 +151,8 @@ def test_batch_size_rule():
 
     # stand-ins: a real Placement for Ray imports ray, which the Ray tests must import first
     local, ray = SimpleNamespace(executor=ExecutorKind.local), SimpleNamespace(executor=ExecutorKind.ray)
-    assert batch_size(None, runs=720, jobs=2, placement=local) == 10  # the default
+    assert batch_size(None, runs=720, jobs=2, placement=local) == 20  # the default
     assert batch_size(None, runs=10, jobs=2, placement=local) == 5  # every job gets work
     assert batch_size(None, runs=1, jobs=2, placement=local) == 1
     assert batch_size(3, runs=720, jobs=2, placement=local) == 3
-    assert batch_size(None, runs=4, jobs=2, placement=ray) == 10  # Ray splits by its own CPUs
+    assert batch_size(None, runs=4, jobs=2, placement=ray) == 20  # Ray splits by its own CPUs

@@ -130,6 +130,34 @@ def test_claim_limit_can_depend_on_the_environment(registry):
     assert len(registry.claim(worker, group="g-doom", limit=2)) == 2  # an explicit limit is the user's
 
 
+def resolved_runs(algo, env, seeds, family="minigrid", **overrides):
+    from igx.agents.config import resolve
+
+    resolved = resolve(algo, env, family, overrides)
+    return [NewRun(resolved.group, algo, env, seed, 1000, {**resolved.config, "seed": seed}) for seed in seeds]
+
+
+def test_a_claim_with_a_batch_key_fills_up_with_other_maps_of_one_configuration(registry):
+    """Runs of one configuration on several Minigrid maps share a batch key: after the oldest
+    group's own seeds, the claim takes the next such group's, never another configuration's."""
+    from igx.agents.config import batch_key
+
+    late = registry.add_runs(resolved_runs("ppo", "late_explore", range(3)))
+    registry.add_runs(resolved_runs("elf", "open", range(2)))
+    opened = registry.add_runs(resolved_runs("ppo", "open", range(3)))
+    registry.add_runs(resolved_runs("ppo", "open", range(2), lr=5e-4))
+    registry.add_runs(resolved_runs("ppo", "example_1", range(2), family="graph"))
+    worker = WorkerIdentity.current()
+    claimed = registry.claim(worker, limit=5, batch_key=batch_key)
+    assert [run.id for run in claimed] == [r.id for r in late] + [r.id for r in opened[:2]]
+    assert [(run.env, run.seed) for run in registry.claim(worker, limit=5, batch_key=batch_key)] == [("open", 0), ("open", 1)]  # ELF
+    assert [run.id for run in registry.claim(worker, limit=5, batch_key=batch_key)] == [opened[2].id]
+    lr = registry.claim(worker, limit=5, batch_key=batch_key)
+    assert [run.config["lr"] for run in lr] == [5e-4, 5e-4]
+    assert [run.env for run in registry.claim(worker, limit=5, batch_key=batch_key)] == ["example_1"] * 2
+    assert registry.claim(worker, limit=5, batch_key=batch_key) == []
+
+
 def test_heartbeat_only_touches_held_runs_and_reports_stops(registry):
     run_a, run_b = registry.add_runs(new_runs(seeds=[0, 1]))
     me = WorkerIdentity.current()
