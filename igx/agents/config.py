@@ -285,19 +285,31 @@ def group_hash(config: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def batch_key(config: dict) -> str:
-    """What runs must share to train in one stack, in lockstep: their whole configuration but the
-    seed and, in a family whose maps share one network shape (Minigrid), but the map. The
-    results of a run do not depend on it: a run trains to the same bits alone, with its group's
-    other seeds and with other maps' runs (docs/decisions.md "Runs of one algorithm on several
-    maps train together")."""
+def batch_key(config: dict) -> str | None:
+    """What runs of several groups must share to train in one stack, in lockstep: their whole
+    configuration but the seed and the map, in a family whose maps share one network shape
+    (Minigrid). None for any other configuration (the graph examples' networks differ in shape,
+    ViZDoom's are not stacked, a stored configuration may name no known environment): its runs
+    train with their own group's seeds only. The results of a run do not depend on it: a run
+    trains to the same bits alone, with its group's other seeds and with other maps' runs
+    (docs/decisions.md "Runs of one algorithm on several maps train together")."""
     import environments
 
+    env = config.get("env")
+    try:
+        family = environments.get_env_info(env).family if isinstance(env, str) else None
+    except environments.UnknownEnvironment:
+        family = None
+    if family not in SHARED_NETWORK_FAMILIES:
+        return None
     material = {k: v for k, v in config.items() if k != "seed"}
-    family = environments.get_env_info(config["env"]).family
-    if family in SHARED_NETWORK_FAMILIES:
-        material["env"] = f"{family}:*"
+    material["env"] = f"{family}:*"
     return group_hash(material)
+
+
+def lockstep_key(config: dict) -> str:
+    """The key of the runs that can update together: the batch key, else the group hash."""
+    return batch_key(config) or group_hash(config)
 
 
 def resolve(algo_id: str, env_id: str, family: str, overrides: dict[str, object]) -> Resolved:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 from igx.agents import spec
-from igx.agents.config import CHECKPOINT_EVERY_UPDATES, batch_key, frames_per_update
+from igx.agents.config import CHECKPOINT_EVERY_UPDATES, frames_per_update, lockstep_key
 from igx.agents.evaluate import EvalResult
 from igx.agents.group import update_group
 from igx.agents.trainer import Trainer
@@ -149,11 +149,11 @@ def step_group(runs: list[TrainingRun]) -> list[TrainingRun]:
 
 def in_lockstep(runs: list[TrainingRun]) -> list[list[TrainingRun]]:
     """Runs that can update together: same configuration (bar the seed, and on Minigrid the map:
-    `batch_key`), frames and updates."""
+    `lockstep_key`), frames and updates."""
     alike: dict[tuple, list[TrainingRun]] = {}
     for run in runs:
         trainer = run.trainer
-        alike.setdefault((batch_key(trainer.config), trainer.frames, trainer.updates), []).append(run)
+        alike.setdefault((lockstep_key(trainer.config), trainer.frames, trainer.updates), []).append(run)
     return list(alike.values())
 
 

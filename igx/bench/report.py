@@ -169,8 +169,9 @@ def trained_section(summary: dict) -> list[str]:
         lines.append(f"  {' + '.join(batch['env_ids'])} as one batch of {batch['runs']} runs (a grid worker's): {at}; "
                      f"over a run {batch['run_average_fps']:,.0f} frames/s, "
                      f"{batch['run_average_over_the_maps_groups']:.2f}x the maps' own groups")
-    cut = summary.get("slice_projection") or {}
-    if cut:
+    for cut in (summary.get("slice_projection") or {}, summary.get("batch_slice_projection") or {}):
+        if not cut:
+            continue
         extra = (f" + {cut['start_s']:.1f} s the worker's start + {cut['registry_s']:.1f} s registry writes"
                  if "registry_s" in cut else "")
         lines.append(f"  projected `{cut['command']}`: {cut['projected_wall_s'] / 60:.1f} min "

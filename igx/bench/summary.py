@@ -210,36 +210,42 @@ def vizdoom_arithmetic(results: dict[str, dict]) -> dict:
     }}
 
 
-def slice_projection(trained: dict, worker: dict | None = None) -> dict:
+def slice_projection(trained: dict, worker: dict | None = None, batch: dict | None = None) -> dict:
     """The projected wall time of one real slice, `igx run --algo ppo --env late_explore --seeds 10
-    --jobs 1` (one worker trains the 10-seed group, as the bench's group measurements do: training
-    at the run-average speed, then every evaluation of every seed at the trained policies'
+    --jobs 1` (one worker trains the 10-seed group, as the bench's group measurements do), or with
+    `batch` (`trained_batch_summary`) `igx run --algo ppo --env late_explore --env open --seeds 10
+    --jobs 1` (one worker trains the 20 runs as one batch, as the grid's workers do): training at
+    the run-average speed, then every evaluation of every run at its map's trained policies'
     run-average cost, every checkpoint's files, and where `worker` (`igx.bench.worker_costs`) is
-    measured, the worker's start and its registry writes), to check against a measured run.
-    (`--jobs 2` would split the ten seeds into two workers of five: another measurement.)"""
+    measured, the worker's start, its runs' build (scaled from the measured group's size) and its
+    registry writes; to check against a measured run. (`--jobs 2` would split the runs into two
+    workers: another measurement.)"""
     from igx.agents.config import TRAINING_DEFAULTS
 
-    if "late_explore" not in trained:
+    env_ids = batch["env_ids"] if batch else ["late_explore"]
+    if any(env not in trained for env in env_ids):
         return {}
-    late = trained["late_explore"]
-    frames, seeds = int(TRAINING_DEFAULTS["frames"]), late["seeds"]
+    frames, seeds = int(TRAINING_DEFAULTS["frames"]), trained[env_ids[0]]["seeds"]
+    runs = seeds * len(env_ids)
+    speed = batch["run_average_fps"] if batch else trained["late_explore"]["run_average_fps"]["distinct_inputs"]
     config = projection.figure2_config("ppo")
-    training_s = seeds * frames / late["run_average_fps"]["distinct_inputs"]
+    training_s = runs * frames / speed
     evaluations, checkpoints = projection.evaluations_per_run(config), projection.checkpoints_per_run(config)
-    evaluation_s = seeds * evaluations * late["run_average_evaluation_s"]
-    checkpoint_s = seeds * checkpoints * late["run_average_checkpoint_s"]
+    evaluation_s = sum(seeds * evaluations * trained[env]["run_average_evaluation_s"] for env in env_ids)
+    checkpoint_s = sum(seeds * checkpoints * trained[env]["run_average_checkpoint_s"] for env in env_ids)
     booked = {"training_s": training_s, "evaluation_s": evaluation_s, "checkpoint_s": checkpoint_s}
     not_booked = "the worker's start and its registry writes (metric rows, heartbeats)"
     if worker:
         not_booked = "the `igx run` process's own start, and waits on the registry when other writes hold it"
-        busy = training_s + evaluation_s + checkpoint_s  # a flush at most once a period, each seed
-        booked["start_s"] = worker["worker_start_s"] + worker["group_build_s"]
-        booked["registry_s"] = (seeds * (evaluations * worker["evaluation_write_s"]
-                                         + checkpoints * worker["checkpoint_record_s"]
-                                         + projection.updates_per_run(config) * worker["update_record_s"])
-                                + busy * projection.flush_share(seeds, worker["flush_write_s"]))
-    return {"command": f"igx run --algo ppo --env late_explore --seeds {seeds} --jobs 1", **booked,
-            "projected_wall_s": sum(booked.values()), "not_booked": not_booked}
+        busy = training_s + evaluation_s + checkpoint_s  # a flush at most once a period, each run
+        booked["start_s"] = worker["worker_start_s"] + worker["group_build_s"] * runs / worker.get("seeds", runs)
+        booked["registry_s"] = (runs * (evaluations * worker["evaluation_write_s"]
+                                        + checkpoints * worker["checkpoint_record_s"]
+                                        + projection.updates_per_run(config) * worker["update_record_s"])
+                                + busy * projection.flush_share(runs, worker["flush_write_s"]))
+    maps = " ".join(f"--env {env}" for env in env_ids)
+    return {"command": f"igx run --algo ppo {maps} --seeds {seeds} --jobs 1", "runs": runs, **booked,
+            "projected_wall_s": sum(v for k, v in booked.items()), "not_booked": not_booked}
 
 
 def worker_costs_summary(results: dict[str, dict]) -> dict:
@@ -366,6 +372,7 @@ def summarise(results: dict[str, dict], options: BenchOptions) -> dict:
         "trained_batch": batch,
         "worker_costs": worker_costs_summary(results),
         "slice_projection": slice_projection(trained, results.get("worker_costs")),
+        "batch_slice_projection": slice_projection(trained, results.get("worker_costs"), batch) if batch else {},
         **projection_summary(results, evaluation, jobs=len(usable_cores()), trained=trained, batch=batch),
         "precision": precision_summary(options),
         "versions": versions(),

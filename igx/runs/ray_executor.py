@@ -94,7 +94,7 @@ def batches_of(registry, run_ids: list[str], batch_seeds: int, auto_batch: bool 
     envs: dict[str, str] = {}
     for run_id in run_ids:
         run = registry.get(run_id)
-        key = batch_key(run.config)
+        key = batch_key(run.config) or run.group
         by_key.setdefault(key, []).append(run_id)
         envs[key] = run.env
     batches = []

@@ -54,7 +54,7 @@ class StatusTransitions:
         group: str | None = None,
         limit: int = 1,
         limit_for_env: Callable[[str], int] | None = None,
-        batch_key: Callable[[dict], str] | None = None,
+        batch_key: Callable[[dict], str | None] | None = None,
     ) -> list[Run]:
         """Atomically take up to `limit` queued runs of one group (the oldest queued run's group
         unless `group` says which), optionally only among `run_ids`; ordered by seed.
@@ -81,9 +81,9 @@ class StatusTransitions:
             groups = [chosen_group]
             if batch_key is not None and size > 1:
                 groups = batch_mates(conn, queued, chosen_group, batch_key)
-            first = sa.case((runs.c.group_hash == chosen_group, 0), else_=1)
+            position = sa.case({g: i for i, g in enumerate(groups)}, value=runs.c.group_hash)  # group by group
             seeds = sa.select(runs.c.id).where(queued, runs.c.group_hash.in_(groups))
-            seeds = seeds.order_by(first, runs.c.created_at, runs.c.group_hash, runs.c.seed, runs.c.id).limit(size)
+            seeds = seeds.order_by(position, runs.c.seed, runs.c.id).limit(size)
             # SKIP LOCKED lets PostgreSQL workers pass each other; SQLite ignores it, and its
             # BEGIN IMMEDIATE already makes this whole transaction the only writer
             ids = list(conn.execute(seeds.with_for_update(skip_locked=True)).scalars())
@@ -203,10 +203,11 @@ class StatusTransitions:
 
 
 def batch_mates(conn: Connection, queued: sa.ColumnElement, chosen_group: str,
-                batch_key: Callable[[dict], str]) -> list[str]:
+                batch_key: Callable[[dict], str | None]) -> list[str]:
     """The groups with queued runs (of `queued`) whose configuration has `chosen_group`'s batch
-    key, `chosen_group` included: only one algorithm's groups can share a key, so only those
-    configurations are read."""
+    key: `chosen_group` first, then the others in the order of their oldest queued run; only
+    `chosen_group` where its key is None (it trains with its own seeds only). Only one
+    algorithm's groups can share a key, so only those configurations are read."""
     algo = conn.execute(sa.select(runs.c.algo).where(runs.c.group_hash == chosen_group).limit(1)).scalar()
     rows = conn.execute(sa.select(runs.c.group_hash, runs.c.config_json).where(queued, runs.c.algo == algo)
                         .order_by(runs.c.created_at, runs.c.id))
@@ -214,6 +215,8 @@ def batch_mates(conn: Connection, queued: sa.ColumnElement, chosen_group: str,
     for group_hash, config in rows:
         configs.setdefault(group_hash, config)
     key = batch_key(configs[chosen_group]) if chosen_group in configs else None
+    if key is None:
+        return [chosen_group]
     return [chosen_group, *(g for g, config in configs.items() if g != chosen_group and batch_key(config) == key)]
 
 

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from environments.minigrid.maps import MAPS
-from igx.agents.config import batch_key, resolve
+from igx.agents.config import batch_key, lockstep_key, resolve
 from igx.agents.group import GroupEnvs, update_group
 from igx.agents.loop import in_lockstep
 from igx.agents.trainer import Trainer
@@ -42,9 +42,11 @@ def test_the_batch_key_joins_one_configuration_on_every_minigrid_map_only():
     assert batch_key(config_of("ppo", "open", lr=5e-4)) != keys["open"]
     assert batch_key(config_of("elf", "open")) != keys["open"]
     assert batch_key(config_of("ppo", "open", precision="bf16")) != keys["open"]
-    # the graph examples' networks differ in shape (one input per node and knowledge): one key each
-    graphs = {batch_key(config_of("ppo", example, "graph")) for example in ("example_1", "example_2", "example_3")}
-    assert len(graphs) == 3
+    # the graph examples' networks differ in shape (one input per node and knowledge), ViZDoom's
+    # learn seed by seed, a stored configuration may name no environment: their groups train alone
+    assert batch_key(config_of("ppo", "example_1", "graph")) is None
+    assert batch_key(resolve("ppo", "monster_room_1", "vizdoom", {}).config) is None
+    assert batch_key({"lr": 0.1}) is None and batch_key({"env": "no_such_map"}) is None
 
 
 def test_every_minigrid_map_gives_the_learner_one_network_shape():
@@ -119,3 +121,5 @@ def test_runs_of_several_maps_update_together_only_at_one_point_of_one_configura
     assert sorted(sorted(m.trainer.seed for m in c) for c in in_lockstep(members)) == [[0, 1, 2], [3]]
     update_group([members[2].trainer])
     assert sorted(sorted(m.trainer.seed for m in c) for c in in_lockstep(members)) == [[0, 1], [2], [3]]
+    graph = config_of("ppo", "example_1", "graph")  # no batch key: its group hash
+    assert lockstep_key(graph) == resolve("ppo", "example_1", "graph", SMALL).group

@@ -242,6 +242,38 @@ def test_an_algorithm_measured_against_ppo_stands_at_ppos_speed_times_its_ratio(
     assert grouped_hours(2000.0) == pytest.approx(grouped_hours(1000.0))
 
 
+def test_the_batched_figures_take_the_trained_batch_a_grid_worker_trains():
+    """With the trained groups' batch measured, the batched figures are a worker's default batch
+    (20 runs) at the batch's run-average speed, its runs' bookkeeping booked per batch of 20; the
+    batch's summary reads its points against the maps' own groups."""
+    from igx.bench.summary import projection_summary, trained_batch_summary
+
+    windows = lambda value: {"median": value}  # noqa: E731
+    results = {f"trained/{env}": {"points": [{"frames": 0, "distinct_inputs": windows(fps)},
+                                             {"frames": 2**20, "distinct_inputs": windows(fps)}]}
+               for env, fps in (("late_explore", 3000.0), ("open", 2000.0))}
+    results["trained_batch"] = {"env_ids": ["late_explore", "open"], "runs": 20, "seeds_per_map": 10,
+                                "points": [{"frames": 0, "distinct_inputs": windows(3000.0)},
+                                           {"frames": 2**20, "distinct_inputs": windows(3000.0)}]}
+    batch = trained_batch_summary(results)
+    assert batch["run_average_fps"] == pytest.approx(3000.0)
+    assert [p["over_the_maps_groups"] for p in batch["points"]] == pytest.approx([1.2, 1.2])
+    assert batch["run_average_over_the_maps_groups"] == pytest.approx(1.2)
+    assert trained_batch_summary({}) is None
+
+    measured = lambda value: {"fps": {"median": value}}  # noqa: E731
+    runs = {"ppo/igx": measured(1000.0), "elf/igx": measured(500.0), "ppo/igx_grouped": measured(4000.0)}
+    trained = {"late_explore": {"run_average_fps": {"distinct_inputs": 2500.0}}}
+    evaluation = {"max_steps": 162, "untrained_policy_s": 0.0, "time_limit_bound_s": 0.0}
+    groups = projection_summary(runs, evaluation, 2, trained)
+    batched = projection_summary(runs, evaluation, 2, trained, batch)
+    assert batched["projection"]["batch"] == 20 and groups["projection"]["batch"] == 10
+    assert batched["projection_hours"]["best_mode"] == "fp32, --batch-seeds 20"
+    assert batched["projection_hours"]["batch_seeds_20_without_eval"] == pytest.approx(
+        groups["projection_hours"]["batch_seeds_10_without_eval"] * 2500.0 / 3000.0)
+    assert any("one batch of 20 runs" in line for line in batched["projection"]["assumptions"])
+
+
 def igx_outputs(network, obs: dict[str, np.ndarray]):
     from igx.agents.rollout import to_tensors
 
@@ -423,6 +455,33 @@ def test_the_slice_books_the_workers_start_and_registry_writes():
     assert by_hand["registry_s"] == pytest.approx(registry)
     assert by_hand["projected_wall_s"] == pytest.approx(wall + 2.0 + registry)
     assert "registry_s" not in slice_projection(trained) and "registry" in slice_projection(trained)["not_booked"]
+
+
+def test_the_batch_slice_books_two_maps_runs_in_one_worker():
+    """The batch slice (`igx run --env late_explore --env open --seeds 10 --jobs 1`: one worker,
+    one batch of 20 runs) added up by hand: training at the batch's speed, each map's runs
+    evaluated and checkpointed at their map's costs, the runs' build scaled from the measured
+    group's 10 to 20, twenty runs flushing."""
+    from igx.bench.summary import slice_projection
+
+    trained = {"late_explore": {"seeds": 10, "run_average_fps": {"distinct_inputs": 1.0},
+                                "run_average_evaluation_s": 0.02, "run_average_checkpoint_s": 0.01},
+               "open": {"seeds": 10, "run_average_fps": {"distinct_inputs": 1.0},
+                        "run_average_evaluation_s": 0.05, "run_average_checkpoint_s": 0.03}}
+    batch = {"env_ids": ["late_explore", "open"], "run_average_fps": 2**20 * 20 / 600.0}
+    costs = {"seeds": 10, "worker_start_s": 1.5, "group_build_s": 0.5, "evaluation_write_s": 0.003,
+             "flush_write_s": 0.002, "update_record_s": 1e-5, "checkpoint_record_s": 0.004}
+    cut = slice_projection(trained, costs, batch)
+    assert cut["command"] == "igx run --algo ppo --env late_explore --env open --seeds 10 --jobs 1"
+    assert cut["runs"] == 20 and cut["training_s"] == pytest.approx(600.0)
+    assert cut["evaluation_s"] == pytest.approx(10 * 129 * (0.02 + 0.05))
+    assert cut["checkpoint_s"] == pytest.approx(10 * 52 * (0.01 + 0.03))
+    assert cut["start_s"] == pytest.approx(1.5 + 0.5 * 2)
+    wall = 600.0 + cut["evaluation_s"] + cut["checkpoint_s"]
+    registry = 20 * (129 * 0.003 + 52 * 0.004 + 512 * 1e-5) + 20 * (wall / 2.0) * 0.002
+    assert cut["registry_s"] == pytest.approx(registry)
+    assert cut["projected_wall_s"] == pytest.approx(wall + 2.5 + registry)
+    assert slice_projection({"late_explore": trained["late_explore"]}, costs, batch) == {}  # a map not trained
 
 
 @pytest.mark.slow  # one real `igx bench --quick` for all of these: over a minute

@@ -158,6 +158,18 @@ def test_a_claim_with_a_batch_key_fills_up_with_other_maps_of_one_configuration(
     assert registry.claim(worker, limit=5, batch_key=batch_key) == []
 
 
+def test_a_claim_with_a_batch_key_keeps_a_configuration_without_one_to_its_group(registry):
+    """Stored configurations that name no known map (an old or foreign row) have no batch key:
+    each group is claimed alone, and the claim does not fail."""
+    from igx.agents.config import batch_key
+
+    first = registry.add_runs(new_runs(group="g-x"))
+    registry.add_runs(new_runs(group="g-y"))
+    worker = WorkerIdentity.current()
+    assert [run.id for run in registry.claim(worker, limit=5, batch_key=batch_key)] == [r.id for r in first]
+    assert {run.group for run in registry.claim(worker, limit=5, batch_key=batch_key)} == {"g-y"}
+
+
 def test_heartbeat_only_touches_held_runs_and_reports_stops(registry):
     run_a, run_b = registry.add_runs(new_runs(seeds=[0, 1]))
     me = WorkerIdentity.current()
