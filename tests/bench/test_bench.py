@@ -14,15 +14,18 @@ from clitools import igx, igx_json
 
 TOP_LEVEL_KEYS = ("ppo", "ppo_grouped_10", "elf", "env_steps", "time_shares", "peak_rss_mb", "evaluation",
                   "algorithms_fps", "projection_hours", "projection", "precision", "versions", "threads",
-                  "trained_policies", "slice_projection", "worker_costs", "side_by_side")
+                  "trained_policies", "trained_batch", "slice_projection", "batch_slice_projection", "worker_costs",
+                  "side_by_side")
 FIGURES = {
     "ppo": ("igx_fps", "sb3_fps", "ratio_vs_sb3", "igx_fps_cpu_time", "sb3_fps_cpu_time", "ratio_vs_sb3_cpu_time"),
     "ppo_grouped_10": ("igx_fps", "igx_fps_per_seed", "sb3_fps", "ratio_vs_sb3", "ratio_vs_igx_one_run"),
     "elf": ("igx_fps", "sb3_ppo_fps", "ratio_vs_sb3_ppo"),
     "evaluation": ("untrained_policy_s", "time_limit_bound_s"),
     "projection_hours": ("without_eval", "with_eval_untrained_policy", "with_eval_time_limit_bound",
-                         "batch_seeds_10_without_eval", "best_without_eval", "best_with_eval_untrained_policy",
-                         "best_with_eval_time_limit_bound"),
+                         "batch_seeds_20_without_eval", "best_without_eval", "best_with_eval_untrained_policy",
+                         "best_with_eval_time_limit_bound"),  # a worker's default batch: 20 runs
+    "trained_batch": ("run_average_fps", "run_average_over_the_maps_groups", "runs"),
+    "batch_slice_projection": ("training_s", "evaluation_s", "projected_wall_s"),
 }
 BF16_FIGURES = {
     "ppo_bf16": ("igx_fps", "sb3_fps", "ratio_vs_sb3", "ratio_vs_igx_fp32"),
