@@ -245,7 +245,7 @@ def slice_projection(trained: dict, worker: dict | None = None, batch: dict | No
                                 + busy * projection.flush_share(runs, worker["flush_write_s"]))
     maps = " ".join(f"--env {env}" for env in env_ids)
     return {"command": f"igx run --algo ppo {maps} --seeds {seeds} --jobs 1", "runs": runs, **booked,
-            "projected_wall_s": sum(v for k, v in booked.items()), "not_booked": not_booked}
+            "projected_wall_s": sum(booked.values()), "not_booked": not_booked}
 
 
 def worker_costs_summary(results: dict[str, dict]) -> dict:
